@@ -1,0 +1,139 @@
+"""Checkpoints that load without executing code.
+
+The file layout is safetensors' (an 8-byte little-endian header length, a JSON header naming each
+tensor's dtype, shape and byte range, then the raw little-endian bytes), read here with numpy and
+json only, so loading needs nothing inside Blender beyond torch and numpy and never unpickles.
+Our metadata (format version, which stage, config, skeleton, fps, P, T, sigma, radius, N) is one
+JSON string under the header's "__metadata__".
+"""
+from __future__ import annotations
+
+import json
+import os
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+FORMAT_VERSION = 1
+_META_KEY = "contact_forecast"
+_MAX_HEADER = 100 * 1024 * 1024
+_DTYPES = {"F32": np.float32, "F16": np.float16, "F64": np.float64, "I64": np.int64,
+           "I32": np.int32, "U8": np.uint8, "BOOL": np.bool_}
+_NAMES = {np.dtype(v): k for k, v in _DTYPES.items()}
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file that cannot be used; the message names the file and says why."""
+
+
+@dataclass
+class CheckpointMeta:
+    stage: str                      # "contact" or "motion"
+    config: dict                    # the network's config dataclass as a dict
+    skeleton: str
+    fps: float = 30.0
+    past: int = 30
+    future: int = 60
+    sigma: float = 0.2
+    radius: float = 2.5
+    num_points: int = 5000
+    contact_distance: float = 0.3
+    format_version: int = FORMAT_VERSION
+    extra: dict = field(default_factory=dict)   # training provenance: data, epochs, command
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def save_checkpoint(path: str | os.PathLike, state_dict: dict[str, torch.Tensor],
+                    meta: CheckpointMeta) -> None:
+    """Write tensors and metadata; the file is written beside and then renamed, never half-written."""
+    header: dict = {"__metadata__": {_META_KEY: json.dumps(meta.to_dict(), sort_keys=True)}}
+    blobs, offset = [], 0
+    for name in sorted(state_dict):
+        arr = np.ascontiguousarray(state_dict[name].detach().cpu().numpy())
+        if arr.dtype not in _NAMES:
+            raise TypeError(f"cannot store tensor {name!r} of dtype {arr.dtype}")
+        raw = arr.astype(arr.dtype.newbyteorder("<"), copy=False).tobytes()
+        header[name] = {"dtype": _NAMES[arr.dtype], "shape": list(arr.shape),
+                        "data_offsets": [offset, offset + len(raw)]}
+        blobs.append(raw)
+        offset += len(raw)
+    head = json.dumps(header, separators=(",", ":")).encode()
+    head += b" " * (-len(head) % 8)
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        f.write(struct.pack("<Q", len(head)))
+        f.write(head)
+        for raw in blobs:
+            f.write(raw)
+    os.replace(tmp, path)
+
+
+def read_checkpoint(path: str | os.PathLike) -> tuple[dict[str, torch.Tensor], CheckpointMeta]:
+    """Read tensors and metadata, checking the layout; raise CheckpointError naming the file."""
+    path = Path(path)
+    def fail(why: str) -> CheckpointError:
+        return CheckpointError(f"checkpoint {path}: {why}")
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        raise fail(f"cannot be read ({e.strerror or e})") from None
+    if data[:2] == b"PK" or data[:1] == b"\x80":
+        raise fail("is a pickle or torch.save file; Contact Forecast loads only its own "
+                   ".safetensors checkpoints, which cannot run code. Re-export it with "
+                   "model.checkpoint.save_checkpoint")
+    if len(data) < 8:
+        raise fail("is empty or truncated (no header)")
+    (n,) = struct.unpack("<Q", data[:8])
+    if n > _MAX_HEADER or 8 + n > len(data):
+        raise fail("is truncated or not a checkpoint (header length out of range)")
+    try:
+        header = json.loads(data[8:8 + n])
+        meta_json = header.pop("__metadata__")[_META_KEY]
+        meta = CheckpointMeta(**json.loads(meta_json))
+    except (ValueError, KeyError, TypeError) as e:
+        raise fail(f"has no readable Contact Forecast header ({e})") from None
+    if meta.format_version > FORMAT_VERSION:
+        raise fail(f"has format version {meta.format_version}; this version reads up to "
+                   f"{FORMAT_VERSION}: update the extension")
+    body = memoryview(data)[8 + n:]
+    tensors = {}
+    for name, info in header.items():
+        try:
+            dtype = np.dtype(_DTYPES[info["dtype"]]).newbyteorder("<")
+            start, end = info["data_offsets"]
+            shape = tuple(int(s) for s in info["shape"])
+        except (KeyError, TypeError, ValueError):
+            raise fail(f"tensor {name!r} has a malformed entry") from None
+        if end > len(body) or start < 0 or end < start:
+            raise fail(f"is truncated (tensor {name!r} ends past the end of the file)")
+        count = int(np.prod(shape)) if shape else 1
+        if count * dtype.itemsize != end - start:
+            raise fail(f"tensor {name!r}: shape {list(shape)} does not match its byte range")
+        arr = np.frombuffer(body[start:end], dtype=dtype).reshape(shape).astype(dtype.newbyteorder("="))
+        tensors[name] = torch.from_numpy(arr.copy())
+    return tensors, meta
+
+
+def load_state(module: torch.nn.Module, tensors: dict[str, torch.Tensor], path) -> None:
+    """Load tensors into a module, with a clear error naming the file on any mismatch."""
+    own = module.state_dict()
+    missing = sorted(set(own) - set(tensors))
+    unexpected = sorted(set(tensors) - set(own))
+    wrong = [f"{k} {list(tensors[k].shape)} (expected {list(own[k].shape)})"
+             for k in own if k in tensors and tensors[k].shape != own[k].shape]
+    if missing or unexpected or wrong:
+        parts = []
+        if missing:
+            parts.append(f"missing {', '.join(missing[:5])}")
+        if unexpected:
+            parts.append(f"unexpected {', '.join(unexpected[:5])}")
+        if wrong:
+            parts.append(f"wrong shapes {', '.join(wrong[:5])}")
+        raise CheckpointError(f"checkpoint {path}: does not fit its network: {'; '.join(parts)}")
+    module.load_state_dict(tensors)

@@ -1,0 +1,113 @@
+import os
+import pickle
+
+import pytest
+import torch
+
+from model.checkpoint import CheckpointError, CheckpointMeta, read_checkpoint, save_checkpoint
+from model.forecaster import load_network
+from model.motion_net import MotionNet, MotionNetConfig
+
+
+def _save(path, cfg=None, skeleton="smplx22"):
+    cfg = cfg or MotionNetConfig()
+    net = MotionNet(cfg)
+    meta = CheckpointMeta(stage="motion", config=cfg.to_dict(), skeleton=skeleton)
+    save_checkpoint(path, net.state_dict(), meta)
+    return net
+
+
+def test_round_trip_keeps_every_tensor_and_the_metadata(tmp_path):
+    p = tmp_path / "m.safetensors"
+    net = _save(p)
+    tensors, meta = read_checkpoint(p)
+    for k, v in net.state_dict().items():
+        assert torch.equal(tensors[k], v), k
+    assert meta.stage == "motion" and meta.skeleton == "smplx22"
+    assert (meta.past, meta.future, meta.fps, meta.sigma, meta.radius) == (30, 60, 30.0, 0.2, 2.5)
+    loaded, _ = load_network(p, "motion")
+    x = torch.randn(2, 30, 66)
+    c = torch.zeros(2, 60, 22, 4)
+    net.eval()
+    assert torch.equal(loaded(x, c)[0], net(x, c)[0])
+
+
+def test_the_file_is_readable_as_plain_safetensors_layout(tmp_path):
+    p = tmp_path / "m.safetensors"
+    _save(p)
+    import json, struct
+    raw = p.read_bytes()
+    (n,) = struct.unpack("<Q", raw[:8])
+    header = json.loads(raw[8:8 + n])
+    assert "__metadata__" in header and header["x_enc.weight"]["dtype"] == "F32"
+
+
+def test_wrong_skeleton_is_refused_with_the_file_name(tmp_path):
+    p = tmp_path / "gta.safetensors"
+    _save(p, MotionNetConfig(num_joints=21, root=14), skeleton="gtaim21")
+    with pytest.raises(CheckpointError, match=r"gta\.safetensors.*gtaim21"):
+        load_network(p, "motion", skeleton="smplx22")
+
+
+def test_wrong_stage_is_refused(tmp_path):
+    p = tmp_path / "m.safetensors"
+    _save(p)
+    with pytest.raises(CheckpointError, match="contact network was expected"):
+        load_network(p, "contact")
+
+
+def test_shapes_that_do_not_fit_the_config_are_refused(tmp_path):
+    p = tmp_path / "m.safetensors"
+    net = MotionNet(MotionNetConfig(nh_rnn=64))
+    meta = CheckpointMeta(stage="motion", config=MotionNetConfig().to_dict(), skeleton="smplx22")
+    save_checkpoint(p, net.state_dict(), meta)
+    with pytest.raises(CheckpointError, match=r"m\.safetensors.*wrong shapes"):
+        load_network(p, "motion")
+
+
+def test_truncated_file_is_refused(tmp_path):
+    p = tmp_path / "m.safetensors"
+    _save(p)
+    raw = p.read_bytes()
+    p.write_bytes(raw[: len(raw) // 2])
+    with pytest.raises(CheckpointError, match="truncated"):
+        read_checkpoint(p)
+    p.write_bytes(raw[:5])
+    with pytest.raises(CheckpointError, match="truncated"):
+        read_checkpoint(p)
+
+
+def test_garbage_and_missing_files_are_refused(tmp_path):
+    p = tmp_path / "junk.safetensors"
+    p.write_bytes(b"\x10\x00\x00\x00\x00\x00\x00\x00not json at all!")
+    with pytest.raises(CheckpointError, match="junk.safetensors"):
+        read_checkpoint(p)
+    with pytest.raises(CheckpointError, match="cannot be read"):
+        read_checkpoint(tmp_path / "nope.safetensors")
+
+
+class _Exploit:
+    def __reduce__(self):
+        return (os.system, (f"touch {self.marker}",))
+
+
+def test_a_malicious_pickle_is_refused_and_never_runs(tmp_path):
+    marker = tmp_path / "pwned"
+    _Exploit.marker = str(marker)
+    for name, writer in (("evil.pkl", lambda f: pickle.dump(_Exploit(), f)),
+                         ("evil.pt", lambda f: torch.save({"x": _Exploit()}, f))):
+        p = tmp_path / name
+        with open(p, "wb") as f:
+            writer(f)
+        with pytest.raises(CheckpointError, match="pickle"):
+            read_checkpoint(p)
+    assert not marker.exists()
+
+
+def test_a_newer_format_version_asks_for_an_update(tmp_path):
+    p = tmp_path / "m.safetensors"
+    cfg = MotionNetConfig()
+    meta = CheckpointMeta(stage="motion", config=cfg.to_dict(), skeleton="smplx22", format_version=99)
+    save_checkpoint(p, MotionNet(cfg).state_dict(), meta)
+    with pytest.raises(CheckpointError, match="update"):
+        read_checkpoint(p)

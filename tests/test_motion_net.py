@@ -1,0 +1,75 @@
+import torch
+
+from model.motion_net import MotionNet, MotionNetConfig, motion_loss
+from model.skeleton import SMPLX22, to_model_pose
+
+
+def _batch(b=4, j=22, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    joints = torch.randn(b, 90, j, 3, generator=g).cumsum(1) * 0.02
+    joints = joints - joints[:, 29:30, :1]
+    cont = torch.zeros(b, 60, j, 4)
+    cont[:, :, 7] = torch.cat([joints[:, 30:, 7] - torch.tensor([0, 0, 0.05]), torch.ones(b, 60, 1)], -1)
+    return joints, cont
+
+
+def test_paper_motion_network_has_the_authors_parameter_count_at_21_joints():
+    net = MotionNet(MotionNetConfig.paper(num_joints=21, root=14))
+    assert sum(p.numel() for p in net.parameters() if p.requires_grad) == 490_227
+
+
+def test_without_contacts_the_ablation_drops_the_contact_encoder():
+    net = MotionNet(MotionNetConfig(num_joints=21, root=14, use_contact=False))
+    n = sum(p.numel() for p in net.parameters())
+    # cont_enc + cont_gru (10,880 + 99,072), 128 inputs of g_w1 and 84 inputs of out_enc go away
+    assert n == 490_227 - 10_880 - 99_072 - 128 * 128 - 84 * 128
+    y, root = net(torch.randn(2, 30, 63))
+    assert y.shape == (2, 60, 63) and root.shape == (2, 90, 3)
+
+
+def test_predicted_root_slot_follows_the_root_path():
+    net = MotionNet(MotionNetConfig()).eval()
+    joints, cont = _batch()
+    y, root = net(to_model_pose(joints[:, :30], 0), cont)
+    assert torch.allclose(y[:, :, :3], root[:, 30:])
+
+
+def test_motion_loss_terms_match_equations_10_to_12_by_hand():
+    cfg = MotionNetConfig()
+    joints, cont = _batch(b=2)
+    y = to_model_pose(joints[:, 30:], 0) + 0.01
+    root = joints[:, :, 0] + 0.02
+    y[:, :, :3] = root[:, 30:]
+    out = motion_loss(y, root, joints, cont, cfg)
+    assert torch.isclose(out["root"], torch.tensor(3 * 0.02 ** 2))
+    assert torch.isclose(out["local"], torch.tensor(3 * 0.01 ** 2), rtol=1e-4)
+    # joint 7 predicted at true + 0.03 (root +0.02, local +0.01); contact 5 cm below the truth
+    d2 = 0.03 ** 2 * 2 + (0.03 + 0.05) ** 2
+    assert torch.isclose(out["contact"], torch.tensor(d2 / 22), rtol=1e-4)
+    assert torch.isclose(out["loss"], out["root"] + out["local"] + 0.1 * out["contact"])
+
+
+def test_gradients_reach_every_parameter():
+    net = MotionNet(MotionNetConfig())
+    joints, cont = _batch()
+    y, root = net(to_model_pose(joints[:, :30], 0), cont)
+    motion_loss(y, root, joints, cont, net.cfg)["loss"].backward()
+    missing = [n for n, p in net.named_parameters() if p.grad is None or p.grad.abs().sum() == 0]
+    assert not missing
+
+
+def test_motion_network_overfits_a_tiny_batch():
+    torch.manual_seed(0)
+    net = MotionNet(MotionNetConfig())
+    joints, cont = _batch(b=4, seed=3)
+    pose = to_model_pose(joints[:, :30], 0)
+    opt = torch.optim.Adam(net.parameters(), lr=2e-3)
+    first = None
+    for step in range(300):
+        y, root = net(pose, cont)
+        loss = motion_loss(y, root, joints, cont, net.cfg)["loss"]
+        first = first if first is not None else loss.item()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert loss.item() < first / 100, (first, loss.item())
