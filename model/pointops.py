@@ -65,19 +65,15 @@ def trilinear_devoxelize(grid: torch.Tensor, u: torch.Tensor, resolution: int) -
     frac = u - lo                                                   # [B, 3, N]
     lo = lo.long()
     hi = (lo + 1).clamp_max(resolution - 1)
-    corners, weights = [], []
-    for cx in (0, 1):
-        for cy in (0, 1):
-            for cz in (0, 1):
-                pick = torch.stack([(hi if cx else lo)[:, 0], (hi if cy else lo)[:, 1],
-                                    (hi if cz else lo)[:, 2]], dim=1)
-                corners.append(_flat_voxel_index(pick, resolution))
-                weights.append((frac[:, 0] if cx else 1 - frac[:, 0])
-                               * (frac[:, 1] if cy else 1 - frac[:, 1])
-                               * (frac[:, 2] if cz else 1 - frac[:, 2]))
-    index = torch.stack(corners, dim=1).view(b, 1, 8 * n)          # one gather for all corners
-    values = grid.reshape(b, c, -1).gather(2, index.expand(b, c, 8 * n)).view(b, c, 8, n)
-    return (values * torch.stack(weights, dim=1)[:, None]).sum(dim=2)
+    # per axis: (lower, upper) corner index and weight, [B, 2, N]; the 8 corners are their products
+    ix, iy, iz = (torch.stack([lo[:, a], hi[:, a]], dim=1) for a in range(3))
+    wx, wy, wz = (torch.stack([1 - frac[:, a], frac[:, a]], dim=1) for a in range(3))
+    index = ((ix[:, :, None, None] * resolution + iy[:, None, :, None]) * resolution
+             + iz[:, None, None, :])                                # [B, 2, 2, 2, N]
+    weight = wx[:, :, None, None] * wy[:, None, :, None] * wz[:, None, None, :]
+    index = index.reshape(b, 1, 8 * n).expand(b, c, 8 * n)          # one gather for all corners
+    values = grid.reshape(b, c, -1).gather(2, index).view(b, c, 8, n)
+    return (values * weight.view(b, 1, 8, n)).sum(dim=2)
 
 
 @torch.no_grad()

@@ -1,0 +1,196 @@
+"""Stage 1: contact prediction (paper §3.2, eq. 3-7; METHOD.md §2).
+
+The past contact maps are padded with their last frame and turned into L DCT coefficients per
+joint and scene point. A PVCNN++ over [xyz, coefficients] per point, with a GRU code of the past
+poses joined at its bottleneck, predicts a residual on those coefficients (eq. 6); the inverse
+DCT gives the contact maps of all P+T frames, the past ones included.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import torch
+from torch import nn
+
+from .dct import dct_matrix, dct_of_padded, idct_matrix
+from .pvcnn import FeaturePropagation, FPSpec, SASpec, SetAbstraction
+
+# The authors' blocks (cfg/gta_stage1_PVCNN2_DCT_CONT.yml; METHOD.md §2.3 table): 15.23M params.
+PAPER_SA_BLOCKS: tuple[SASpec, ...] = (
+    ((64, 2, 32), (1024, 0.1, 32, (64, 128))),
+    ((128, 2, 16), (256, 0.2, 32, (128, 128))),
+    ((128, 2, 8), (64, 0.4, 32, (128, 256))),
+    (None, (16, 0.8, 32, (256, 256, 512))),
+)
+PAPER_FP_BLOCKS: tuple[FPSpec, ...] = (
+    ((256, 256), (256, 1, 8)),
+    ((256, 256), (256, 1, 8)),
+    ((256, 128), (128, 2, 16)),
+    ((128, 128, 64), (64, 1, 32)),
+)
+
+# CPU inference inside Blender: three levels (N -> 256 -> 64 -> 16), voxel grids of 16/8, narrow
+# channels; FPS (sequential, ~0.025 ms per centre) stays at 336 centres in all.
+LITE_SA_BLOCKS: tuple[SASpec, ...] = (
+    ((32, 1, 16), (256, 0.25, 32, (32, 64))),
+    ((64, 1, 8), (64, 0.5, 32, (64, 128))),
+    (None, (16, 1.0, 32, (128, 128, 256))),
+)
+LITE_FP_BLOCKS: tuple[FPSpec, ...] = (
+    ((128, 128), (128, 1, 8)),
+    ((128, 64), (64, 1, 8)),
+    ((64, 64), (64, 1, 16)),
+)
+
+
+def _as_tuples(x: Any) -> Any:
+    """Nested lists (as JSON gives them back) -> nested tuples; other values unchanged."""
+    return tuple(_as_tuples(v) for v in x) if isinstance(x, (list, tuple)) else x
+
+
+def _as_lists(x: Any) -> Any:
+    return [_as_lists(v) for v in x] if isinstance(x, (list, tuple)) else x
+
+
+@dataclass
+class ContactNetConfig:
+    """Sizes of the contact network; serialised into checkpoints with `to_dict`.
+
+    The defaults are the `lite` network; `paper()` gives the authors' one.
+    """
+    num_joints: int = 22
+    past: int = 30                       # P frames observed
+    future: int = 60                     # T frames forecast
+    dct_n: int = 20                      # L DCT coefficients kept, of the P+T-point DCT
+    nh_rnn: int = 128                    # pose GRU width
+    sa_blocks: tuple[SASpec, ...] = LITE_SA_BLOCKS
+    fp_blocks: tuple[FPSpec, ...] = LITE_FP_BLOCKS
+    head_hidden: int = 128
+    sigma: float = 0.2                   # contact map width (m), eq. 1
+
+    def __post_init__(self):
+        self.sa_blocks = _as_tuples(self.sa_blocks)
+        self.fp_blocks = _as_tuples(self.fp_blocks)
+        if len(self.sa_blocks) != len(self.fp_blocks):
+            raise ValueError(f"ContactNetConfig needs one FP block per SA block, got "
+                             f"{len(self.sa_blocks)} SA and {len(self.fp_blocks)} FP blocks")
+        if not 0 < self.dct_n <= self.past + self.future:
+            raise ValueError(f"dct_n = {self.dct_n} must be in 1..P+T = {self.past + self.future}")
+
+    @classmethod
+    def paper(cls, num_joints: int = 22) -> "ContactNetConfig":
+        return cls(num_joints=num_joints, sa_blocks=PAPER_SA_BLOCKS, fp_blocks=PAPER_FP_BLOCKS)
+
+    @classmethod
+    def lite(cls, num_joints: int = 22) -> "ContactNetConfig":
+        return cls(num_joints=num_joints, sa_blocks=LITE_SA_BLOCKS, fp_blocks=LITE_FP_BLOCKS)
+
+    def to_dict(self) -> dict:
+        """JSON-safe: tuples become lists."""
+        return {k: _as_lists(v) for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ContactNetConfig":
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f"unknown ContactNetConfig keys {unknown}; known: {sorted(known)}")
+        return cls(**d)                  # __post_init__ turns the block lists back into tuples
+
+
+class ContactNet(nn.Module):
+    """PVCNN++ with a DCT-residual head: past poses + scene + past contact maps -> all maps."""
+
+    def __init__(self, config: ContactNetConfig):
+        super().__init__()
+        self.config = config
+        c = config
+        frames = c.past + c.future
+        coeffs = c.dct_n * c.num_joints                               # L*J features per point
+        self.register_buffer("dct_l", torch.from_numpy(dct_matrix(frames)[:c.dct_n]).float(),
+                             persistent=False)                        # [L, P+T]
+        self.register_buffer("idct_l", torch.from_numpy(idct_matrix(frames)[:, :c.dct_n]).float(),
+                             persistent=False)                        # [P+T, L]
+
+        self.x_enc = nn.Linear(c.num_joints * 3, c.nh_rnn)            # no activation (as authors)
+        self.x_gru = nn.GRU(c.nh_rnn, c.nh_rnn, batch_first=True)
+
+        self.sa = nn.ModuleList()
+        skip_channels = []
+        channels = 3 + coeffs                                         # [xyz, DCT] per point
+        for spec in c.sa_blocks:
+            skip_channels.append(channels)
+            self.sa.append(SetAbstraction(channels, spec))
+            channels = self.sa[-1].out_channels
+        skip_channels[0] = coeffs                                     # first skip: DCT, no xyz
+
+        self.fp = nn.ModuleList()
+        channels += c.nh_rnn                                          # pose code at the bottleneck
+        for spec, skip in zip(c.fp_blocks, reversed(skip_channels)):
+            self.fp.append(FeaturePropagation(channels, skip, spec))
+            channels = self.fp[-1].out_channels
+
+        self.out_mlp = nn.Sequential(nn.Linear(channels, c.head_hidden), nn.Tanh(),
+                                     nn.Linear(c.head_hidden, coeffs))
+
+    def _check_inputs(self, pose, points, past_maps):
+        c = self.config
+        b, n = points.shape[0], points.shape[1]
+        expected = {"pose": (pose, (b, c.past, c.num_joints * 3)),
+                    "points": (points, (b, n, 3)),
+                    "past_maps": (past_maps, (b, c.past, c.num_joints, n))}
+        for name, (t, shape) in expected.items():
+            if tuple(t.shape) != shape:
+                raise ValueError(f"ContactNet: {name} has shape {tuple(t.shape)}, expected "
+                                 f"{list(shape)} (P={c.past}, J={c.num_joints}, N={n})")
+
+    def pose_code(self, pose: torch.Tensor) -> torch.Tensor:
+        """pose [B, P, J*3] (`skeleton.to_model_pose`) -> GRU code h_n [B, nh_rnn]."""
+        _, h = self.x_gru(self.x_enc(pose))
+        return h[0]
+
+    def input_coefficients(self, past_maps: torch.Tensor) -> torch.Tensor:
+        """past_maps [B, P, J, N] -> DCT of the padded maps [B, L*J, N], channel l*J + j (eq. 3-5)."""
+        b, p, j, n = past_maps.shape
+        h = dct_of_padded(self.dct_l, past_maps.reshape(b, p, j * n))   # [B, L, J*N]
+        return h.reshape(b, self.config.dct_n * j, n)
+
+    def forward(self, pose: torch.Tensor, points: torch.Tensor,
+                past_maps: torch.Tensor) -> torch.Tensor:
+        """Contact maps of all P+T frames.
+
+        pose: [B, P, J*3] in the `skeleton.to_model_pose` representation (metres);
+        points: [B, N, 3] scene points, same frame and units; past_maps: [B, P, J, N] (eq. 1-2).
+        Returns [B, P+T, J, N], unbounded (no sigmoid, as the authors).
+        """
+        self._check_inputs(pose, points, past_maps)
+        b, _, j, n = past_maps.shape
+        coeffs = self.input_coefficients(past_maps)                   # [B, L*J, N]
+        coords = points.transpose(1, 2)                               # [B, 3, N]
+
+        features = torch.cat([coords, coeffs], dim=1)
+        skips, skip_coords = [], []
+        for sa in self.sa:
+            skips.append(features)
+            skip_coords.append(coords)
+            features, coords = sa(features, coords)
+        skips[0] = coeffs
+
+        code = self.pose_code(pose)                                   # [B, nh]
+        features = torch.cat([features, code[:, :, None].expand(-1, -1, features.shape[2])], 1)
+        for fp, skip, fine in zip(self.fp, reversed(skips), reversed(skip_coords)):
+            features = fp(features, coords, skip, fine)
+            coords = fine
+
+        residual = self.out_mlp(features.transpose(1, 2)).transpose(1, 2)  # [B, L*J, N]
+        out = (coeffs + residual).reshape(b, self.config.dct_n, j * n)     # eq. 6
+        return torch.matmul(self.idct_l, out).reshape(b, -1, j, n)
+
+
+def contact_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Eq. 7: squared error, averaged over the (P+T)*J*N entries and the batch.
+
+    pred, target: [B, P+T, J, N]. A mean, not the authors' sum (METHOD.md §2.4, §6 #4).
+    """
+    return (pred - target).square().mean()

@@ -1,0 +1,184 @@
+"""Blender for tests: build the extension with Blender's own CLI, install it into the bpy module.
+
+Plain helpers (no pytest); the fixtures in conftest.py use them. Two ways to run Blender-side code:
+- in the test process (fast, the default for bpy tests): `isolate_user_resources` before `import bpy`,
+  then `install_extension` once per session;
+- in a fresh process (`run_in_blender`), for what must start from a clean Blender: install and first
+  enable, register side effects, batch behaviour, anything that could crash the interpreter.
+
+Run as a script, this file is the child side of `run_in_blender`.
+"""
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import tomllib
+import traceback
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+REPOSITORY = "user_default"  # the user extension repository every Blender has
+
+# Overrides that would win over BLENDER_USER_RESOURCES and leak a developer's own Blender setup into tests.
+_USER_PATH_OVERRIDES = ("BLENDER_USER_CONFIG", "BLENDER_USER_SCRIPTS", "BLENDER_USER_DATAFILES",
+                        "BLENDER_USER_EXTENSIONS")
+
+
+class BlenderError(RuntimeError):
+    """Blender's CLI or a Blender process failed; the message carries its output."""
+
+
+def bpy_installed() -> bool:
+    return importlib.util.find_spec("bpy") is not None
+
+
+def manifest(source: Path = REPO_ROOT) -> dict:
+    """The parsed blender_manifest.toml of an extension source folder."""
+    with open(Path(source) / "blender_manifest.toml", "rb") as fh:
+        return tomllib.load(fh)
+
+
+def addon_module_name(repository: str = REPOSITORY, source: Path = REPO_ROOT) -> str:
+    """The module an installed extension loads as: bl_ext.<repository>.<id>."""
+    return f"bl_ext.{repository}.{manifest(source)['id']}"
+
+
+def extension_cli() -> Path:
+    """blender_ext.py, the extension CLI shipped inside the bpy wheel (found without importing bpy).
+
+    Its folder is bpy/<major.minor>/scripts/addons_core/bl_pkg/cli/, with the version folder differing
+    between wheels (4.2, 4.5, 5.0), hence the glob.
+    """
+    spec = importlib.util.find_spec("bpy")
+    if spec is None or not spec.submodule_search_locations:
+        raise BlenderError("the bpy module is not installed (pip install bpy==5.0.1)")
+    for location in spec.submodule_search_locations:
+        found = sorted(Path(location).glob("*/scripts/addons_core/bl_pkg/cli/blender_ext.py"))
+        if found:
+            return found[-1]
+    raise BlenderError(f"no bl_pkg/cli/blender_ext.py inside the bpy package at "
+                       f"{list(spec.submodule_search_locations)}")
+
+
+def run_extension_cli(*args: str) -> str:
+    """Run Blender's extension CLI under this Python; returns its output, raises BlenderError on failure."""
+    proc = subprocess.run([sys.executable, str(extension_cli()), *args],
+                          capture_output=True, text=True, timeout=120)
+    output = proc.stdout + proc.stderr
+    if proc.returncode != 0:
+        raise BlenderError(f"blender_ext.py {' '.join(args)} failed (exit {proc.returncode}):\n{output}")
+    return output
+
+
+def build_extension(output_dir: Path, source: Path = REPO_ROOT) -> Path:
+    """Build the extension zip of `source` into `output_dir`; returns the zip's path."""
+    output_dir = Path(output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)  # the CLI fails when the output folder is missing
+    data = manifest(source)
+    zip_path = output_dir / f"{data['id']}-{data['version']}.zip"
+    run_extension_cli("build", "--source-dir", str(source), "--output-filepath", str(zip_path))
+    return zip_path
+
+
+def validate_extension(path: Path) -> str:
+    """Validate a source folder or a built zip (the manifest and the archive's layout)."""
+    return run_extension_cli("validate", str(path))
+
+
+def isolate_user_resources(path: Path, environ: dict | None = None) -> None:
+    """Point Blender's user folders (preferences, extensions) at `path`. Must happen before `import bpy`."""
+    environ = os.environ if environ is None else environ
+    for name in _USER_PATH_OVERRIDES:
+        environ.pop(name, None)
+    environ["BLENDER_USER_RESOURCES"] = str(path)
+
+
+def import_bpy():
+    """Import bpy, refusing to do so unless the user folders were isolated first."""
+    if "bpy" not in sys.modules and not os.environ.get("BLENDER_USER_RESOURCES"):
+        raise BlenderError("call isolate_user_resources() before importing bpy, or Blender reads and "
+                           "writes the real user preferences and extensions")
+    import bpy
+
+    return bpy
+
+
+def install_extension(bpy, zip_path: Path, repository: str = REPOSITORY) -> str:
+    """Install and enable a built extension zip; returns the add-on's module name."""
+    result = bpy.ops.extensions.package_install_files(
+        filepath=str(zip_path), repo=repository, enable_on_install=True)
+    module = f"bl_ext.{repository}.{zip_manifest(zip_path)['id']}"
+    if result != {'FINISHED'} or module not in bpy.context.preferences.addons:
+        raise BlenderError(f"installing {zip_path} returned {result}; {module} is not enabled")
+    return module
+
+
+@dataclass(frozen=True)
+class InstalledAddon:
+    """The extension installed in this process's Blender."""
+    bpy: ModuleType
+    module: str  # bl_ext.user_default.contact_forecast
+
+    @property
+    def enabled(self) -> bool:
+        return self.module in self.bpy.context.preferences.addons
+
+    def submodule(self, name: str) -> ModuleType:
+        """A module of the installed copy, e.g. submodule("contact_forecast_addon.status")."""
+        return importlib.import_module(f"{self.module}.{name}")
+
+
+def zip_manifest(zip_path: Path) -> dict:
+    """The parsed blender_manifest.toml inside a built extension zip."""
+    with zipfile.ZipFile(zip_path) as archive:
+        return tomllib.loads(archive.read("blender_manifest.toml").decode("utf-8"))
+
+
+def run_in_blender(code: str, zip_path: Path | None = None, timeout: float = 300) -> dict:
+    """Run `code` in a fresh Python process with bpy imported (isolated user folders) and, when
+    `zip_path` is given, the extension installed and enabled.
+
+    The code sees `bpy`, `addon_module` (the add-on's module name, or None) and a dict `result` to
+    fill with JSON-serialisable values, which is returned. Raises BlenderError with the child's
+    output when the code raises or the process dies.
+    """
+    with tempfile.TemporaryDirectory(prefix="contact-forecast-child-") as tmp:
+        tmp = Path(tmp)
+        (tmp / "code.py").write_text(code)
+        env = dict(os.environ)
+        isolate_user_resources(tmp / "blender_user", env)
+        args = [sys.executable, __file__, str(tmp / "code.py"), str(tmp / "result.json")]
+        if zip_path is not None:
+            args.append(str(zip_path))
+        proc = subprocess.run(args, env=env, capture_output=True, text=True, timeout=timeout)
+        result_path = tmp / "result.json"
+        if proc.returncode != 0 or not result_path.exists():
+            raise BlenderError(f"the Blender process failed (exit {proc.returncode}):\n"
+                               f"{proc.stdout}{proc.stderr}")
+        return json.loads(result_path.read_text())
+
+
+def _child_main(code_path: str, result_path: str, zip_path: str | None = None) -> int:
+    bpy = import_bpy()
+    namespace = {"bpy": bpy, "addon_module": None, "result": {}}
+    try:
+        if zip_path is not None:
+            namespace["addon_module"] = install_extension(bpy, Path(zip_path))
+        code = Path(code_path).read_text()
+        exec(compile(code, "<run_in_blender>", "exec"), namespace)
+    except Exception:
+        traceback.print_exc()
+        return 1
+    Path(result_path).write_text(json.dumps(namespace["result"]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_child_main(*sys.argv[1:]))
