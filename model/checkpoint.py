@@ -54,7 +54,7 @@ def save_checkpoint(path: str | os.PathLike, state_dict: dict[str, torch.Tensor]
     header: dict = {"__metadata__": {_META_KEY: json.dumps(meta.to_dict(), sort_keys=True)}}
     blobs, offset = [], 0
     for name in sorted(state_dict):
-        arr = np.ascontiguousarray(state_dict[name].detach().cpu().numpy())
+        arr = state_dict[name].detach().cpu().contiguous().numpy()   # keeps 0-d shapes
         if arr.dtype not in _NAMES:
             raise TypeError(f"cannot store tensor {name!r} of dtype {arr.dtype}")
         raw = arr.astype(arr.dtype.newbyteorder("<"), copy=False).tobytes()

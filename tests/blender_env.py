@@ -45,11 +45,6 @@ def manifest(source: Path = REPO_ROOT) -> dict:
         return tomllib.load(fh)
 
 
-def addon_module_name(repository: str = REPOSITORY, source: Path = REPO_ROOT) -> str:
-    """The module an installed extension loads as: bl_ext.<repository>.<id>."""
-    return f"bl_ext.{repository}.{manifest(source)['id']}"
-
-
 def extension_cli() -> Path:
     """blender_ext.py, the extension CLI shipped inside the bpy wheel (found without importing bpy).
 

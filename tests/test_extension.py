@@ -12,7 +12,6 @@ from blender_env import (REPO_ROOT, bpy_installed, build_extension, manifest, ru
                          validate_extension)
 
 
-
 def registered_classes(blender) -> dict[str, bool]:
     """Every class the add-on registers, by name: whether Blender has it registered now."""
     classes = blender.submodule("contact_forecast_addon.classes").CLASSES
@@ -27,8 +26,8 @@ def test_manifest_follows_the_platform_rules():
     assert data["license"] == ["SPDX:GPL-3.0-or-later"]
     for text in (data["tagline"], data["permissions"]["files"]):
         assert 0 < len(text) <= 64 and text[-1].isalnum(), text
-    assert "GNU GENERAL PUBLIC LICENSE" in (REPO_ROOT / "LICENSE").read_text()
-    assert "Version 3, 29 June 2007" in (REPO_ROOT / "LICENSE").read_text()
+    license_text = (REPO_ROOT / "LICENSE").read_text()
+    assert license_text.split()[:7] == ["GNU", "GENERAL", "PUBLIC", "LICENSE", "Version", "3,", "29"]
 
 
 def test_built_zip_holds_the_addon_and_the_model_but_no_development_files(extension_zip):

@@ -1,0 +1,225 @@
+"""Train one stage: `python -m model.train --stage contact|motion --config lite|paper --data DIR --out RUN`.
+
+One readable script that runs in one process or under `torchrun` (DDP: NCCL on CUDA, Gloo on the
+CPU; DistributedSampler with set_epoch; SyncBatchNorm on CUDA), with AMP on CUDA. Stage 1 learns
+the contact maps (eq. 7); stage 2 learns the motion from ground-truth contact points (eq. 10-13),
+as in the paper's stage-wise training. Every epoch writes a checkpoint and the optimiser state, so
+`--resume` continues an interrupted run.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from torch.utils.data import DataLoader, DistributedSampler
+
+from .checkpoint import CheckpointMeta, read_checkpoint, save_checkpoint, load_state
+from .contact import contact_maps, nearest_contact_points
+from .contact_net import ContactNet, ContactNetConfig, contact_loss
+from .data.windows import WindowDataset
+from .motion_net import MotionNet, MotionNetConfig, motion_loss
+from .optim import LEARNING_RATES, linear_decay, make_optimizer
+from .skeleton import get_skeleton, to_model_pose
+
+
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(description="Train the contact (stage 1) or motion (stage 2) network.")
+    ap.add_argument("--stage", choices=["contact", "motion"], required=True)
+    ap.add_argument("--config", choices=["lite", "paper"], default="lite")
+    ap.add_argument("--data", required=True, help="folder of sequence files (its train split is used)")
+    ap.add_argument("--out", required=True, help="run folder for checkpoints and logs")
+    ap.add_argument("--no-contact", action="store_true", help="stage 2 without contacts (the ablation)")
+    ap.add_argument("--epochs", type=int, default=10)
+    ap.add_argument("--fixed-epochs", type=int, default=0, help="epochs at full lr before the decay")
+    ap.add_argument("--batch-size", type=int, default=32, help="global batch, split over processes")
+    ap.add_argument("--lr", type=float, default=None, help="default: the paper's (contact 5e-4, motion 1e-3)")
+    ap.add_argument("--num-points", type=int, default=5000)
+    ap.add_argument("--stride", type=int, default=5)
+    ap.add_argument("--max-steps", type=int, default=0, help="stop after this many steps (0: all)")
+    ap.add_argument("--workers", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch's default)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--no-progress", action="store_true")
+    return ap.parse_args(argv)
+
+
+class Distributed:
+    """Process-group setup under torchrun; a no-op in a single process."""
+
+    def __init__(self):
+        self.world = int(os.environ.get("WORLD_SIZE", "1"))
+        self.rank = int(os.environ.get("RANK", "0"))
+        self.local_rank = int(os.environ.get("LOCAL_RANK", "0"))
+        if torch.cuda.is_available():
+            self.device = torch.device("cuda", self.local_rank)
+            torch.cuda.set_device(self.device)
+        else:
+            self.device = torch.device("cpu")
+        if self.world > 1:
+            dist.init_process_group("nccl" if self.device.type == "cuda" else "gloo")
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+    def close(self):
+        if self.world > 1:
+            dist.destroy_process_group()
+
+
+def build(args, skeleton):
+    if args.stage == "contact":
+        cfg = getattr(ContactNetConfig, args.config)(num_joints=skeleton.num_joints)
+        return ContactNet(cfg), cfg
+    cfg = getattr(MotionNetConfig, args.config)(num_joints=skeleton.num_joints, root=skeleton.root)
+    cfg.use_contact = not args.no_contact
+    return MotionNet(cfg), cfg
+
+
+def stage_loss(net, batch, args, cfg, skeleton, sigma=0.2, distance=0.3) -> dict:
+    """One batch's losses. joints [B, P+T, J, 3] and points [B, N, 3], centred on the last past root."""
+    joints, points = batch["joints"], batch["points"]
+    p = cfg.past
+    pose = to_model_pose(joints[:, :p], skeleton.root)
+    if args.stage == "contact":
+        with torch.autocast(joints.device.type, enabled=False):
+            target = contact_maps(joints, points, sigma)                 # [B, P+T, J, N]
+        pred = net(pose, points, target[:, :p])
+        return {"loss": contact_loss(pred.float(), target)}
+    cont = nearest_contact_points(joints[:, p:], points, distance) if cfg.use_contact else None
+    y, root = net(pose, cont)
+    return motion_loss(y.float(), root.float(), joints, cont, cfg)
+
+
+def checkpoint_meta(args, cfg, skeleton, epoch, steps) -> CheckpointMeta:
+    return CheckpointMeta(stage=args.stage, config=cfg.to_dict(), skeleton=skeleton.name,
+                          past=cfg.past, future=cfg.future, num_points=args.num_points,
+                          extra={"epoch": epoch, "steps": steps, "config_name": args.config,
+                                 "data": Path(args.data).name, "command": " ".join(sys.argv)})
+
+
+def main(argv=None) -> None:
+    args = parse_args(argv)
+    d = Distributed()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed + d.rank)
+    out = Path(args.out)
+    name = args.stage if not args.no_contact else "motion_nocontact"
+    if d.main:
+        out.mkdir(parents=True, exist_ok=True)
+
+    dataset = WindowDataset.from_directory(args.data, split="train", num_points=args.num_points,
+                                           stride=args.stride, augment=True, seed=args.seed)
+    skeleton = get_skeleton(dataset.skeleton)
+    if args.batch_size % d.world:
+        sys.exit(f"--batch-size {args.batch_size} must be divisible by the {d.world} processes")
+    per_rank = args.batch_size // d.world
+    sampler = DistributedSampler(dataset, num_replicas=d.world, rank=d.rank, shuffle=True,
+                                 seed=args.seed, drop_last=True) if d.world > 1 else None
+    gen = torch.Generator().manual_seed(args.seed)
+    loader = DataLoader(dataset, batch_size=per_rank, shuffle=sampler is None, sampler=sampler,
+                        drop_last=True, num_workers=args.workers, generator=gen,
+                        persistent_workers=args.workers > 0)
+
+    net, cfg = build(args, skeleton)
+    net.to(d.device)
+    if d.world > 1 and d.device.type == "cuda":
+        net = torch.nn.SyncBatchNorm.convert_sync_batchnorm(net)
+    model = torch.nn.parallel.DistributedDataParallel(
+        net, device_ids=[d.device] if d.device.type == "cuda" else None) if d.world > 1 else net
+    opt = make_optimizer(net, args.stage, lr=args.lr)
+    sched = linear_decay(opt, args.epochs, args.fixed_epochs)
+    amp = d.device.type == "cuda"
+    scaler = torch.amp.GradScaler("cuda", enabled=amp)
+
+    start_epoch, steps = 0, 0
+    state_path = out / f"{name}_state.pt"
+    if args.resume and state_path.exists():
+        state = torch.load(state_path, map_location="cpu", weights_only=True)
+        tensors, _ = read_checkpoint(out / f"{name}.safetensors")
+        load_state(net, tensors, out / f"{name}.safetensors")
+        opt.load_state_dict(state["optimizer"])
+        sched.load_state_dict(state["scheduler"])
+        start_epoch, steps = int(state["epoch"]) + 1, int(state["steps"])
+        if d.main:
+            print(f"resumed {name} after epoch {start_epoch} ({steps} steps)")
+
+    log_path = out / f"{name}_log.csv"
+    log = None
+    if d.main:
+        new = not (args.resume and log_path.exists())
+        log = open(log_path, "w" if new else "a", newline="")
+        writer = csv.writer(log)
+        if new:
+            writer.writerow(["epoch", "step", "lr", "loss", "seconds"])
+    t_start = time.time()
+    done = False
+    for epoch in range(start_epoch, args.epochs):
+        if sampler is not None:
+            sampler.set_epoch(epoch)
+        dataset.set_epoch(epoch)
+        model.train()
+        bar = None
+        if d.main and not args.no_progress:
+            try:
+                from tqdm import tqdm
+                bar = tqdm(total=len(loader), desc=f"{name} epoch {epoch + 1}/{args.epochs}",
+                           dynamic_ncols=True)
+            except ImportError:
+                bar = None
+        running = []
+        for batch in loader:
+            batch = {k: v.to(d.device, non_blocking=True) for k, v in batch.items()
+                     if isinstance(v, torch.Tensor)}
+            with torch.autocast(d.device.type, dtype=torch.float16, enabled=amp):
+                losses = stage_loss(model, batch, args, cfg, skeleton)
+            opt.zero_grad(set_to_none=True)
+            scaler.scale(losses["loss"]).backward()
+            scaler.step(opt)
+            scaler.update()
+            steps += 1
+            running.append(losses["loss"].item())
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(loss=f"{np.mean(running[-50:]):.3g}")
+            if d.main and steps % 20 == 0:
+                writer.writerow([epoch, steps, opt.param_groups[0]["lr"], np.mean(running[-20:]),
+                                 round(time.time() - t_start, 1)])
+                log.flush()
+            if args.max_steps and steps >= args.max_steps:
+                done = True
+                break
+        if bar is not None:
+            bar.close()
+        sched.step()
+        if d.main:
+            meta = checkpoint_meta(args, cfg, skeleton, epoch, steps)
+            save_checkpoint(out / f"{name}.safetensors", net.state_dict(), meta)
+            torch.save({"optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
+                        "epoch": epoch, "steps": steps}, state_path)
+            writer.writerow([epoch, steps, opt.param_groups[0]["lr"],
+                             float(np.mean(running)) if running else math.nan,
+                             round(time.time() - t_start, 1)])
+            log.flush()
+            print(f"{name} epoch {epoch + 1}: mean loss {np.mean(running):.4g}, "
+                  f"{time.time() - t_start:.0f} s", flush=True)
+        if done:
+            break
+    if log is not None:
+        log.close()
+    d.close()
+
+
+if __name__ == "__main__":
+    main()
