@@ -8,7 +8,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
 
 @dataclass(frozen=True)
@@ -83,13 +82,9 @@ def to_model_pose(joints, root: int):
 
     joints: [..., F, J, 3] positions (metres). Returns [..., F, J*3]: the root slot keeps the
     global root position, every other joint is relative to the root of the same frame.
-    Works on numpy arrays and torch tensors.
+    Works on numpy arrays and torch tensors (this module itself needs no torch).
     """
-    rel = joints - joints[..., root:root + 1, :]
-    if isinstance(joints, torch.Tensor):
-        rel = rel.clone()
-    else:
-        rel = rel.copy()
+    rel = joints - joints[..., root:root + 1, :]      # a new array or tensor, safe to write
     rel[..., root, :] = joints[..., root, :]
     return rel.reshape(*joints.shape[:-2], joints.shape[-2] * 3)
 
@@ -98,8 +93,6 @@ def from_model_pose(pose, root: int):
     """Inverse of `to_model_pose`: [..., F, J*3] → global joints [..., F, J, 3]."""
     j = pose.reshape(*pose.shape[:-1], pose.shape[-1] // 3, 3)
     out = j + j[..., root:root + 1, :]
-    if isinstance(out, torch.Tensor):
-        out = out.clone()
     out[..., root, :] = j[..., root, :]
     return out
 
