@@ -91,7 +91,7 @@ class Forecaster:
         self.seed = seed
         self.contact_net = contact_net.to(self.device).eval() if contact_net is not None else None
         self.motion_net = motion_net.to(self.device).eval()
-        if motion_net.cfg.use_contact and contact_net is None:
+        if motion_net.config.use_contact and contact_net is None:
             raise ValueError("the motion network needs contacts, but no contact network was given")
         self.eps = contact_threshold(meta.contact_distance, meta.sigma)
 
@@ -105,7 +105,7 @@ class Forecaster:
                                   "are made by `make train`; or choose weights files yourself")
         motion, meta = load_network(motion_path, "motion", skeleton)
         contact = None
-        if motion.cfg.use_contact or contact_path is not None:
+        if motion.config.use_contact or contact_path is not None:
             contact_path = Path(contact_path or DEFAULT_CONTACT_WEIGHTS)
             contact, cmeta = load_network(contact_path, "contact", meta.skeleton)
             for key in ("past", "future", "fps", "sigma"):
@@ -174,7 +174,7 @@ class Forecaster:
             maps = fut
             timings["contact_net"] = time.perf_counter() - t1
         t2 = time.perf_counter()
-        y, _ = self.motion_net(pose, cont if self.motion_net.cfg.use_contact else None)
+        y, _ = self.motion_net(pose, cont if self.motion_net.config.use_contact else None)
         joints = from_model_pose(y, sk.root)                              # [B, T, J, 3]
         timings["motion_net"] = time.perf_counter() - t2
         cont_world = cont.clone()

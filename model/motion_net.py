@@ -50,7 +50,7 @@ def _mlp_layer(n_in: int, n_out: int, bn: bool) -> list[nn.Module]:
 class MotionNet(nn.Module):
     def __init__(self, cfg: MotionNetConfig):
         super().__init__()
-        self.cfg = cfg
+        self.config = cfg
         j3, nh, nm = cfg.num_joints * 3, cfg.nh_rnn, cfg.nh_mlp
         cont_dim = cfg.num_joints * 4 if cfg.use_contact else 0
         self.x_enc = nn.Linear(j3, nh)
@@ -81,7 +81,7 @@ class MotionNet(nn.Module):
         Returns (y [B, T, J*3] future poses in the same representation, with the root slot equal
         to the root path; root_path [B, P+T, 3], past frames included).
         """
-        cfg = self.cfg
+        cfg = self.config
         b = pose.shape[0]
         r = slice(3 * cfg.root, 3 * cfg.root + 3)
         _, hx = self.x_gru(self.x_enc(pose).transpose(0, 1))

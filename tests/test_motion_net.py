@@ -53,7 +53,7 @@ def test_gradients_reach_every_parameter():
     net = MotionNet(MotionNetConfig())
     joints, cont = _batch()
     y, root = net(to_model_pose(joints[:, :30], 0), cont)
-    motion_loss(y, root, joints, cont, net.cfg)["loss"].backward()
+    motion_loss(y, root, joints, cont, net.config)["loss"].backward()
     missing = [n for n, p in net.named_parameters() if p.grad is None or p.grad.abs().sum() == 0]
     assert not missing
 
@@ -67,7 +67,7 @@ def test_motion_network_overfits_a_tiny_batch():
     first = None
     for step in range(300):
         y, root = net(pose, cont)
-        loss = motion_loss(y, root, joints, cont, net.cfg)["loss"]
+        loss = motion_loss(y, root, joints, cont, net.config)["loss"]
         first = first if first is not None else loss.item()
         opt.zero_grad()
         loss.backward()

@@ -163,8 +163,8 @@ def _heading_curvature(xy: np.ndarray):
         return np.zeros(len(xy)), np.zeros(len(xy))
     d = np.gradient(xy, axis=0)
     th = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
-    th_s = _gauss(th, 3.0)
-    kappa = np.abs(np.gradient(th_s)) / DS
+    th = _gauss(th, 4.0)                  # no heading jumps: the body turns over >= 10 cm
+    kappa = np.abs(np.gradient(th)) / DS
     return th, _gauss(kappa, 3.0)
 
 
@@ -227,14 +227,15 @@ def _dilate_coarse(free):
 
 
 def plan_route(scene: Scene, start_xy, start_level: int, goal_xy, goal_level: int,
-               rng: np.random.Generator, via=None, cut_max=None) -> Route | None:
-    """A route from start to goal, through stair flights when the levels differ.
-    `via`: optional extra xy waypoints on the start level (wandering); None when unreachable."""
+               rng: np.random.Generator, via=None, cut_max=None, exit_xy=None,
+               final_xy=None) -> Route | None:
+    """A route from start to goal, through stair flights when the levels differ; None when
+    unreachable. `exit_xy`: free spot to leave a standing place by (straight line to it);
+    `final_xy`: a spot beyond the (free) goal to finish on in a straight line (a seat front);
+    `via`: optional waypoints on the start level (wandering)."""
     if cut_max is None:
         cut_max = float(rng.uniform(0.4, 1.4))
     # Levels form a star around the ground level (every platform has one flight to level 0).
-    legs = []                                            # (level, a, b) or ("stairs", flight, up)
-    here, level = np.asarray(start_xy, float), start_level
     chain = []
     if start_level != goal_level:
         if start_level != 0:
@@ -243,40 +244,47 @@ def plan_route(scene: Scene, start_xy, start_level: int, goal_xy, goal_level: in
             chain.append((_flight(scene, goal_level), True))
         if any(f is None for f, _ in chain):
             return None
+    legs = []
+    here, level = np.asarray(start_xy, float), start_level
+    lead_in = [] if exit_xy is None else [np.asarray(exit_xy, float)]
     for fl, up in chain:
+        travel = fl.axis if up else -fl.axis
         entry = fl.landing(not up)
-        legs.append((level, here, entry))
+        legs.append((level, [here] + lead_in, [entry - travel * 0.5, entry]))
         legs.append(("stairs", fl, up))
         here, level = fl.landing(up), (fl.upper if up else fl.lower)
-    legs.append((level, here, np.asarray(goal_xy, float)))
-    pieces, stairs, s = [], [], 0.0
-    for leg in legs:
+        lead_in = [here + travel * 0.5]
+    tail = [np.asarray(goal_xy, float)] + ([] if final_xy is None else [np.asarray(final_xy, float)])
+    legs.append((level, [here] + lead_in, tail))
+    pieces, stairs = [], []
+    for k, leg in enumerate(legs):
         if leg[0] == "stairs":
             fl, up = leg[1], leg[2]
-            a, b = fl.landing(not up), fl.landing(up)
-            seg = resample(np.array([a, b]))
-            stairs.append((s, s + DS * (len(seg) - 1), fl, up))
+            seg = resample(np.array([fl.landing(not up), fl.landing(up)]))
         else:
-            lvl, a, b = leg
-            waypoints = [a] + ([np.asarray(v) for v in via] if (via is not None and lvl == start_level
-                                                                 and not pieces) else []) + [b]
-            seg = []
+            lvl, head, tail_pts = leg
+            # The A* part runs from the last lead-in point to the first tail point.
+            a, b = head[-1], tail_pts[0]
+            waypoints = [a] + ([np.asarray(v, float) for v in via] if (via is not None and k == 0) else []) + [b]
+            mid = []
             for p, q in zip(waypoints[:-1], waypoints[1:]):
-                if np.linalg.norm(q - p) < 1e-6:
-                    part = np.array([p])
-                else:
-                    part = _floor_path(scene, lvl, p, q, rng, cut_max)
+                part = np.array([p, q]) if np.linalg.norm(q - p) < 0.05 else _floor_path(scene, lvl, p, q, rng, cut_max)
                 if part is None:
                     return None
-                seg.append(part if not seg else part[1:])
-            seg = np.concatenate(seg)
-        if pieces:
-            seg = seg[1:] if len(seg) > 1 else seg[:0]
+                mid.append(part if not mid else part[1:])
+            pts = np.concatenate([np.array(head[:-1]).reshape(-1, 2)] + mid + [np.array(tail_pts[1:]).reshape(-1, 2)])
+            seg = resample(pts)
+            # Soften the corners where straight lead-ins meet the searched path.
+            sm = _gauss(seg, 5.0)
+            sm[0], sm[-1] = seg[0], seg[-1]
+            seg = resample(sm) if len(seg) > 3 else seg
+        s0 = DS * (sum(len(p) for p in pieces) - len(pieces)) if pieces else 0.0
+        if leg[0] == "stairs":
+            stairs.append((s0, s0 + DS * (len(seg) - 1), leg[1], leg[2]))
         pieces.append(seg)
-        s = DS * (sum(len(p) for p in pieces) - 1)
-    xy = np.concatenate(pieces)
+    xy = np.concatenate([pieces[0]] + [p[1:] for p in pieces[1:]])
     if len(xy) < 2:
-        xy = np.array([xy[0], xy[0]]) if len(xy) else np.array([start_xy, start_xy], float)
+        xy = np.array([xy[0], xy[0]])
     heading, kappa = _heading_curvature(xy)
     return Route(xy=xy, heading=heading, curvature=kappa, stairs=stairs)
 

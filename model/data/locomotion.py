@@ -1,0 +1,333 @@
+"""Walking: a route and a speed become footsteps and a pelvis track.
+
+The pelvis follows the route (arc length from the speed profile, turning in place first/last when
+the heading must change a lot). A gait phase advances at a cadence set by speed and body size;
+step k lands at phase k and is placed under where the pelvis will be at that foot's mid-stance
+(plus the lateral foot offset), so steps lengthen with speed and rotate through turns. On a stair
+flight the steps snap onto the treads, one tread per step (or both feet on each tread for a
+"step-to" gait). Stops end with the feet side by side.
+
+Times are frames at 30 fps; positions world (Z up, metres); angles radians.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .character import Body
+from .feet import NEVER, Plant, minimum_jerk, smoothstep
+from .paths import FPS, Route, at, speed_profile, timing
+from .scenes import Flight, Scene
+
+
+@dataclass(frozen=True)
+class Gait:
+    """One character's walking style (sampled once per sequence)."""
+    step_scale: float       # step length at 1.3 m/s, as a fraction of stature
+    cadence_min: float      # steps/s while starting, stopping, turning
+    foot_sep: float         # lateral offset of each ankle from the path (m)
+    toe_out: float          # rad
+    heel_strike: float      # toes-up angle at landing at 1.3 m/s (rad)
+    toe_off: float          # heel-up angle at lift-off at 1.3 m/s (rad)
+    clearance: float        # swing clearance (m)
+    arm_swing: float        # shoulder swing amplitude at 1.3 m/s (rad)
+    arm_base: float         # resting shoulder flexion (rad)
+    arm_abduct: float
+    elbow: float
+    lean: float             # forward lean of the spine (rad)
+    pelvis_tilt: float
+    head_pitch: float
+    bob: float              # pelvis vertical bob at 1.3 m/s (m)
+    sway: float             # pelvis lateral sway (m)
+    pelvis_rot: float       # pelvis yaw oscillation (rad)
+    hip_drop: float         # pelvis roll oscillation (rad)
+    turn_rate: float        # in-place turning speed (rad/s)
+    accel: float            # m/s^2
+    decel: float
+    lateral: float          # lateral acceleration allowed in turns
+    stair_cadence: float    # steps/s on stairs
+    step_to: bool           # both feet on each tread
+
+
+def sample_gait(rng: np.random.Generator, body: Body) -> Gait:
+    u = rng.uniform
+    return Gait(step_scale=u(0.36, 0.46), cadence_min=u(1.2, 1.6), foot_sep=body.hip_width / 2 * u(0.75, 1.2),
+                toe_out=u(0.02, 0.2), heel_strike=u(0.1, 0.3), toe_off=u(0.3, 0.6), clearance=u(0.03, 0.08),
+                arm_swing=u(0.12, 0.45), arm_base=u(-0.05, 0.12), arm_abduct=u(0.03, 0.14),
+                elbow=u(0.1, 0.45), lean=u(-0.03, 0.12), pelvis_tilt=u(-0.05, 0.12),
+                head_pitch=u(-0.05, 0.2), bob=u(0.008, 0.025), sway=u(0.01, 0.03), pelvis_rot=u(0.02, 0.09),
+                hip_drop=u(0.0, 0.06), turn_rate=u(1.6, 2.6), accel=u(0.6, 1.3), decel=u(0.7, 1.4),
+                lateral=u(0.6, 1.6), stair_cadence=u(1.5, 2.1), step_to=bool(rng.random() < 0.15))
+
+
+@dataclass
+class Stance:
+    """Where a behaviour leaves the body: standing (or seated) with both feet planted."""
+    pelvis: np.ndarray          # [3]
+    yaw: float
+    level: int
+    feet: list                  # [left Plant, right Plant], their lift frames still open (NEVER)
+    exit: np.ndarray | None = None   # free spot to leave from (when standing inside the margin)
+
+
+@dataclass
+class Segment:
+    """Per-frame tracks of one behaviour, local frame times 0..n-1."""
+    n: int
+    pelvis: np.ndarray          # [n, 3]
+    yaw: np.ndarray             # [n]
+    channels: dict              # upper-body control name -> [n, ...]
+    amps: dict                  # oscillation amplitudes: swing, rot, sway, bob, roll -> [n]
+    tag: np.ndarray             # [n] behaviour index
+    lifts: dict                 # side -> local frame the current plant lifts
+    plants: list                # new Plants (local times)
+    seat: np.ndarray | None = None      # [n] bool: pelvis on the seat
+    seat_point: np.ndarray | None = None  # [3]
+    hands: np.ndarray | None = None     # [n, 2] bool: wrist on its surface
+    hand_points: np.ndarray | None = None  # [2, 3]
+
+
+def wrap(a):
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def foot_target(body: Body, side: int, ankle_xy, yaw, ground) -> np.ndarray:
+    """The toe (foot joint) position [3] of a flat foot whose ankle is over ankle_xy."""
+    v = body.ankle_to_foot[side]
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array((ankle_xy[0] + c * v[0] - s * v[1], ankle_xy[1] + s * v[0] + c * v[1],
+                     ground + body.foot_height))
+
+
+def ankle_xy_of(body: Body, plant: Plant) -> np.ndarray:
+    v = body.ankle_to_foot[plant.side]
+    c, s = np.cos(plant.yaw), np.sin(plant.yaw)
+    return plant.toe[:2] - np.array((c * v[0] - s * v[1], s * v[0] + c * v[1]))
+
+
+def _foot_extent(body, side):
+    """(heel behind ankle, toe tip ahead of ankle) along the foot (m)."""
+    return -body.heel[side, 0], body.ankle_to_foot[side, 0] + body.toe_tip[side, 0]
+
+
+def _tread_of(fl: Flight, along):
+    """0 below the first riser, k on tread k, risers on the upper floor."""
+    if along < 0:
+        return 0
+    if along > fl.length:
+        return fl.risers
+    return int(min(along // fl.run + 1, fl.risers - 1))
+
+
+def _snap(body, side, fl: Flight, up: bool, ankle_xy, k_feet, step_to, toe_out):
+    """Place a step of a stair flight: (ankle_xy, yaw, ground, tread) or None when the step is
+    not on the flight."""
+    back, front = _foot_extent(body, side)
+    a = fl.along(ankle_xy)
+    k_self, k_other = k_feet[side], k_feet[1 - side]
+    if up:
+        if a + front < -0.05 or min(k_feet) >= fl.risers:
+            return None
+        k = (k_other if k_other > k_self else k_self + 1) if step_to else max(k_feet) + 1
+        k = min(k, fl.risers)
+    else:
+        if a - back > fl.length + 0.05 or max(k_feet) <= 0:
+            return None
+        k = (k_other if k_other < k_self else k_self - 1) if step_to else min(k_feet) - 1
+        k = max(k, 0)
+    length = back + front
+    if k == 0:
+        a_new = min(a, -0.05 - front)
+    elif k == fl.risers:
+        a_new = max(a, fl.length + 0.05 + back)
+    else:
+        lo, hi = (k - 1) * fl.run, k * fl.run
+        if length <= fl.run - 0.05:
+            a_new = 0.5 * (lo + hi) - 0.5 * (front - back)
+        elif up:
+            a_new = hi - 0.025 - front                # forefoot on the tread, heel over the nosing
+        else:
+            a_new = lo + 0.025 + back                 # heel at the back, toes over the nosing
+    lateral = np.array((-fl.axis[1], fl.axis[0]))
+    off = float(np.clip((np.asarray(ankle_xy) - fl.bottom) @ lateral, -fl.width / 2 + 0.1, fl.width / 2 - 0.1))
+    xy = fl.bottom + fl.axis * a_new + lateral * off
+    heading = np.arctan2(fl.axis[1], fl.axis[0]) + (0.0 if up else np.pi)
+    yaw = heading + (0.5 * toe_out if side == 0 else -0.5 * toe_out)
+    ground = fl.z0 + min(k, fl.risers) * fl.rise
+    return xy, yaw, ground, k
+
+
+def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, speed: float,
+         final_yaw: float | None, rng: np.random.Generator, tag_walk: int, tag_stairs: int) -> tuple[Segment, Stance]:
+    """Walk the route from `state` (standing) to its end, then face final_yaw, and stop."""
+    stair_speed = min([fl.run * gait.stair_cadence * (0.5 if gait.step_to else 1.0)
+                       for _, _, fl, _ in route.stairs] or [speed])
+    v = speed_profile(route, speed, gait.accel, gait.decel, gait.lateral, stair_speed)
+    s_move = timing(route, v)
+    # Turning at the start (in place when large) and at the end.
+    d0 = wrap(route.heading[0] - state.yaw) if route.length > 0.05 else 0.0
+    d1 = wrap(final_yaw - (route.heading[-1] if route.length > 0.05 else state.yaw)) \
+        if final_yaw is not None else 0.0
+    if route.length <= 0.05:
+        d0, d1 = 0.0, d1 + 0.0
+    t_turn0 = (abs(d0) / gait.turn_rate + 0.3) * FPS if abs(d0) > 0.5 else 0.5 * FPS
+    t_turn1 = (abs(d1) / gait.turn_rate + 0.3) * FPS if abs(d1) > 0.5 else 0.5 * FPS
+    t_walk = int(0.6 * t_turn0) if abs(d0) > 0.5 else 0
+    t1_start = max(t_walk + len(s_move) - 0.3 * t_turn1, 0.0)
+    n_root = int(max(t_walk + len(s_move), t1_start + t_turn1)) + 1
+    n_max = n_root + int(4 * FPS)
+    t = np.arange(n_max, dtype=float)
+    s = np.concatenate([np.zeros(t_walk), s_move, np.full(n_max - t_walk - len(s_move), s_move[-1])])
+    xy, heading = at(route, s)
+    if route.length <= 0.05:
+        heading = np.full(n_max, state.yaw)
+        xy = np.repeat(state.pelvis[None, :2], n_max, 0)
+    else:
+        heading = heading - heading[0] + state.yaw + d0           # continuous with the start yaw
+    w0 = smoothstep(t / max(t_turn0, 1.0))
+    w1 = smoothstep((t - t1_start) / max(t_turn1, 1.0))
+    yaw = heading - (1 - w0) * d0 + w1 * d1
+    vel = np.gradient(s) * FPS
+    acc = np.gradient(vel) * FPS
+    omega = np.gradient(yaw) * FPS
+    on_stairs = np.zeros(n_max, bool)
+    for s0, s1, fl, up in route.stairs:
+        on_stairs |= (s >= s0 + 0.2) & (s <= s1 - 0.2)
+
+    # Cadence: steps lengthen with speed (and stature); turning in place still needs steps.
+    step_len = gait.step_scale * body.height * np.clip(vel / 1.3, 0.05, 2.0) ** 0.55
+    cadence = np.maximum(vel / np.maximum(step_len, 1e-3), gait.cadence_min * np.minimum(
+        1.0, np.maximum(vel / 0.3, np.abs(omega) / 0.6)))
+    cadence = np.where(on_stairs, gait.stair_cadence, cadence)
+    cadence = np.maximum(cadence, gait.cadence_min)
+    phase = np.r_[0.0, np.cumsum(cadence[:-1] / FPS)]
+
+    def time_at(ph):
+        return float(np.interp(ph, phase, t))
+
+    final_xy = xy[n_root - 1]
+    final_heading = yaw[n_root - 1]
+    final_toe = []
+    for side in range(2):
+        lat_f = np.array((-np.sin(final_heading), np.cos(final_heading))) * gait.foot_sep * (1 - 2 * side)
+        final_toe.append(foot_target(body, side, final_xy + lat_f, final_heading + gait.toe_out * (1 - 2 * side), 0.0))
+    feet = [replace(state.feet[0]), replace(state.feet[1])]
+    own = [False, False]
+    lifts, plants = {}, []
+    last_land = -1
+    first = 0 if (d0 > 0.3 or (abs(d0) <= 0.3 and rng.random() < 0.5)) else 1
+    k_feet = {}
+    speed_scale = lambda tt: float(np.clip(np.interp(tt, t, vel) / 1.3, 0.0, 1.2))   # noqa: E731
+    for i in range(200):
+        side = (first + i) % 2
+        land_ph = 0.9 + i
+        t_land = int(round(time_at(land_ph)))
+        t_lift = int(round(time_at(land_ph - 0.8)))
+        t_mid = time_at(land_ph + 0.6)
+        if land_ph > phase[-1]:
+            break
+        t_lift = max(t_lift, last_land + 1, (feet[side].land + 3) if feet[side].land > -NEVER else 0)
+        t_land = max(t_land, t_lift + 7)
+        tm = min(int(round(t_mid)), n_root - 1)
+        p_xy, p_yaw = xy[tm], yaw[tm]
+        lat = np.array((-np.sin(p_yaw), np.cos(p_yaw))) * (gait.foot_sep if side == 0 else -gait.foot_sep)
+        ankle = p_xy + lat
+        fyaw = p_yaw + (gait.toe_out if side == 0 else -gait.toe_out)
+        cur = feet[side]
+        ground = float(scene.surface_height(ankle, cur.ground + 0.3))
+        snapped = False
+        s_mid = float(np.interp(min(t_mid, n_root - 1), t, s))
+        for s0, s1, fl, up in route.stairs:
+            if not (s0 - 0.6 <= s_mid <= s1 + 0.6):
+                continue
+            key = id(fl)
+            if key not in k_feet:
+                k_feet[key] = [_tread_of(fl, fl.along(ankle_xy_of(body, f))) for f in feet]
+            got = _snap(body, side, fl, up, ankle, k_feet[key], gait.step_to, gait.toe_out)
+            if got is not None:
+                ankle, fyaw, ground, k = got
+                k_feet[key][side] = k
+                snapped = True
+            break
+        toe = foot_target(body, side, ankle, fyaw, ground)
+        moved = np.linalg.norm(toe - cur.toe) > 0.03 or abs(wrap(fyaw - cur.yaw)) > 0.15
+        done_root = t_mid >= n_root - 1
+        if moved or (snapped and np.linalg.norm(toe - cur.toe) > 0.005):
+            sc = speed_scale(t_land)
+            rise = ground - cur.ground
+            new = Plant(side=side, land=t_land, lift=NEVER, toe=toe, yaw=float(cur.yaw + wrap(fyaw - cur.yaw)),
+                        ground=ground, heel_strike=gait.heel_strike * sc * (0.3 if rise > 0.05 else 1.0),
+                        toe_off=gait.toe_off * max(sc, 0.2),
+                        clearance=gait.clearance * (0.6 + 0.4 * sc) + (0.03 if abs(rise) > 0.05 else 0.0))
+            if own[side]:
+                cur.lift = t_lift
+            else:
+                lifts[side] = t_lift
+            plants.append(new)
+            feet[side] = new
+            own[side] = True
+            last_land = t_land
+        if done_root and all(np.linalg.norm(feet[k].toe[:2] - final_toe[k][:2]) < 0.04 for k in range(2)):
+            break                     # the pelvis has stopped and both feet are beside each other
+    n = max(n_root, last_land + int(0.35 * FPS))
+    n = min(n, n_max)
+    pelvis_xy = xy[:n]
+    yaw = yaw[:n]
+    vel, acc, omega = vel[:n], acc[:n], omega[:n]
+    # Ground under the body: each foot's surface height, eased across its swings, averaged.
+    support = np.zeros((2, n))
+    for side in range(2):
+        seq = [state.feet[side]] + [p for p in plants if p.side == side]
+        lift0 = lifts.get(side, NEVER)
+        ends = [lift0] + [p.lift for p in seq[1:]]
+        g = np.full(n, seq[0].ground)
+        for a, b, a_lift in zip(seq[:-1], seq[1:], ends[:-1]):
+            tt = np.arange(n)
+            u = (tt - a_lift) / max(b.land - a_lift, 1)
+            g = np.where(tt > a_lift, a.ground + (b.ground - a.ground) * minimum_jerk(u), g)
+        support[side] = g
+    ground_ref = _smooth(support.mean(0), 6.0)
+    swinging = np.zeros(n)
+    for side in range(2):
+        seq = [p for p in plants if p.side == side]
+        prev_lift = lifts.get(side)
+        for p in seq:
+            if prev_lift is not None:
+                swinging[max(prev_lift, 0):min(p.land, n)] = 1.0
+            prev_lift = p.lift if p.lift < NEVER else None
+    env = np.clip(_smooth(swinging, 8.0) * 1.6, 0.0, 1.0)
+    stairs_n = on_stairs[:n] | (np.abs(_smooth(support.mean(0), 1.0) - ground_ref) > 0.02)
+    vs = np.clip(vel / 1.3, 0.3, 1.3)
+    heading_ahead = np.interp(np.minimum(np.arange(n) + 20, n - 1), np.arange(n), yaw)
+    up_flag = np.zeros(n)
+    for s0, s1, fl, up in route.stairs:
+        up_flag[(s[:n] >= s0) & (s[:n] <= s1)] = 1.0 if up else -1.0
+    stair_w = _smooth(np.abs(up_flag) * on_stairs[:n], 8.0)
+    ch = {
+        "pitch": np.full(n, gait.pelvis_tilt),
+        "roll": np.zeros(n),
+        "spine_pitch": gait.lean + 0.05 * np.clip(vel, 0, 2) + np.clip(0.06 * acc, -0.08, 0.08)
+        + stair_w * np.where(up_flag > 0, 0.12, 0.05),
+        "spine_roll": np.clip(-0.04 * vel * omega, -0.15, 0.15),
+        "spine_twist": np.zeros(n),
+        "head_yaw": np.clip(0.5 * (heading_ahead - yaw), -0.5, 0.5),
+        "head_pitch": gait.head_pitch + 0.25 * stair_w,
+        "arm_flex": np.full((n, 2), gait.arm_base),
+        "arm_abduct": np.full((n, 2), gait.arm_abduct),
+        "elbow_flex": np.repeat((gait.elbow + 0.25 * env * np.minimum(vel / 1.5, 1.0))[:, None], 2, 1),
+    }
+    amps = {"swing": gait.arm_swing * env * vs, "rot": gait.pelvis_rot * env * vs,
+            "sway": gait.sway * env, "bob": gait.bob * env * vs, "roll": gait.hip_drop * env}
+    z = ground_ref + body.pelvis_height - 0.012 * env - 0.03 * stair_w
+    seg = Segment(n=n, pelvis=np.concatenate([pelvis_xy, z[:, None]], 1), yaw=yaw, channels=ch, amps=amps,
+                  tag=np.where(stairs_n, tag_stairs, tag_walk), lifts=lifts, plants=plants)
+    end = Stance(pelvis=seg.pelvis[-1].copy(), yaw=float(yaw[-1]),
+                 level=scene.level_at(np.r_[pelvis_xy[-1], ground_ref[-1] + 0.01]), feet=feet)
+    return seg, end
+
+
+def _smooth(x, sigma):
+    r = int(3 * sigma) + 1
+    k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+    return np.convolve(np.pad(x, r, mode="edge"), k / k.sum(), mode="valid")

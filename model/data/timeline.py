@@ -1,0 +1,172 @@
+"""A sequence under construction: behaviours append segments; `finish` solves the motion.
+
+Behaviours hand over at rest, so the pelvis track is continuous; any small offset at a boundary
+and every upper-body control (lean, head, arms, hand targets) are cross-faded over the segment's
+blend window (0.3-0.5 s). Then the gait oscillations are laid on (arm swing, pelvis rotation,
+sway, bob, hip drop, all in phase with the actual footsteps), the pelvis is lowered where the
+planted legs could not reach, the feet are solved from the plants, and the pose is solved by
+FK + IK: bones stay rigid however the controls were blended.
+
+Times are frames at 30 fps; world frame Z up, metres.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .character import ANKLE, FOOT, HIP, PELVIS, WRIST, Body
+from .feet import FLAT, LEG_REACH, NEVER, SWING, TOE, foot_tracks, gait_phase, lower_to_limit, \
+    pelvis_height_limit, smoothstep
+from .kinematics import ARM_MODES, Controls, ankle_from_toe, hip_positions, solve_pose
+from .locomotion import Segment, Stance
+from .scenes import Scene
+
+TAGS = ("idle", "walk", "stairs", "sit", "step_up", "touch")
+TAG = {name: i for i, name in enumerate(TAGS)}
+UPPER = ("pitch", "roll", "spine_pitch", "spine_roll", "spine_twist", "head_yaw", "head_pitch",
+         "arm_flex", "arm_abduct", "elbow_flex")
+
+
+@dataclass
+class Motion:
+    """A solved sequence."""
+    joints: np.ndarray          # [F, 22, 3]
+    controls: Controls
+    foot_state: np.ndarray      # [F, 2] SWING / FLAT / TOE / HEEL
+    contact_xyz: np.ndarray     # [F, 22, 3] surface point each joint touches
+    contact: np.ndarray         # [F, 22] bool
+    tag: np.ndarray             # [F] index into TAGS
+    plants: list                # per foot, the footstep plants (frame times)
+
+
+class Timeline:
+    def __init__(self, body: Body, scene: Scene, start: Stance):
+        self.body, self.scene = body, scene
+        self.plants = [[replace(start.feet[0], land=-NEVER, lift=NEVER)],
+                       [replace(start.feet[1], land=-NEVER, lift=NEVER)]]
+        self.segments: list[tuple[int, Segment, int]] = []
+        self.n = 0
+        self.state = start
+
+    def add(self, seg: Segment, end: Stance, blend: int = 12):
+        off = self.n
+        for side, t in seg.lifts.items():
+            self.plants[side][-1].lift = t + off
+        for p in seg.plants:
+            p = replace(p, land=p.land + off, lift=p.lift + off if p.lift < NEVER else NEVER)
+            self.plants[p.side].append(p)
+        self.segments.append((off, seg, blend))
+        self.n += seg.n
+        self.state = end
+
+    def finish(self, frames: int | None = None) -> Motion:
+        """Solve the first `frames` frames (all when None)."""
+        body = self.body
+        n_all = self.n
+        first = self.segments[0][1]
+        channels = {k: np.concatenate([s.channels[k] for _, s, _ in self.segments]) for k in first.channels}
+        amps = {k: np.concatenate([s.amps[k] for _, s, _ in self.segments]) for k in first.amps}
+        pelvis = np.concatenate([s.pelvis for _, s, _ in self.segments])
+        yaw = np.concatenate([s.yaw for _, s, _ in self.segments])
+        targets = {m: np.concatenate([s.channels.get("target:" + m, np.zeros((s.n, 2, 3)))
+                                      for _, s, _ in self.segments]) for m in ARM_MODES}
+        weights = {m: np.concatenate([s.channels.get("weight:" + m, np.zeros((s.n, 2)))
+                                      for _, s, _ in self.segments]) for m in ARM_MODES}
+        for off, seg, blend in self.segments[1:]:
+            b = min(blend, seg.n)
+            w = smoothstep((np.arange(b) + 1) / (b + 1))
+            def fade(x, delta):
+                x[off:off + b] += delta * (1 - w).reshape(-1, *([1] * (x.ndim - 1)))
+            fade(pelvis, pelvis[off - 1] - pelvis[off])
+            fade(yaw, yaw[off - 1] - yaw[off])
+            for k in list(channels) + list(amps):
+                x = channels[k] if k in channels else amps[k]
+                fade(x, x[off - 1] - x[off])
+            for m in ARM_MODES:
+                had = weights[m][off - 1] > 0
+                tm = targets[m]
+                delta = np.where(had[:, None], tm[off - 1] - tm[off], 0.0)
+                fade(tm, delta)
+                fade(weights[m], weights[m][off - 1] - weights[m][off])
+        n = n_all if frames is None else min(frames, n_all)
+        cut = lambda x: x[:n_all]                     # noqa: E731  (cut after the feet are solved)
+
+        # Gait oscillations, in phase with the actual landings.
+        a = gait_phase(self.plants, n_all)
+        lands = sorted(p.land for side in self.plants for p in side[1:])
+        half = 0.5 * (np.median(np.diff(lands)) if len(lands) > 1 else 15.0)
+        t = np.arange(n_all, dtype=float)
+        a_mid = np.interp(t + half, t, a, right=0.0)
+        c = Controls.zeros(n_all)
+        for k, v in channels.items():
+            c.set(k, v.copy())
+        c.yaw = yaw + amps["rot"] * a
+        c.spine_twist = c.spine_twist - 1.6 * amps["rot"] * a
+        c.arm_flex = c.arm_flex + amps["swing"][:, None] * a[:, None] * np.array((1.0, -1.0))
+        lateral = np.stack([-np.sin(yaw), np.cos(yaw)], -1)
+        pelvis = pelvis.copy()
+        pelvis[:, :2] += lateral * (amps["sway"] * a_mid)[:, None]
+        pelvis[:, 2] += amps["bob"] * (1 - 2 * a * a)
+        c.roll = c.roll + amps["roll"] * a_mid
+        for m in ARM_MODES:
+            c.arm_target[m], c.arm_weight[m] = targets[m], np.clip(weights[m], 0.0, 1.0)
+
+        # The pelvis never goes higher than the planted legs reach; then the feet; then check the
+        # swing feet too (a long last step), lower once more where needed, and re-solve the feet.
+        surface = self.scene.surface_height
+        z = lower_to_limit(pelvis[:, 2], pelvis_height_limit(body, self.plants, pelvis[:, :2], c.yaw, n_all))
+        for it in range(3):
+            c.pelvis = np.concatenate([pelvis[:, :2], z[:, None]], 1)
+            hips = hip_positions(body, c)
+            c.toe, c.foot_yaw, c.foot_pitch, state = foot_tracks(body, self.plants, hips, surface)
+            ankle = ankle_from_toe(body, c.toe, c.foot_yaw, c.foot_pitch)
+            v = hips - ankle
+            d = np.linalg.norm(v, axis=-1)
+            reach = LEG_REACH * body.leg_length[None, :] + 0.003
+            if it == 2 or not np.any(d > reach):
+                break
+            # Lower the hip just enough to bring each over-stretched leg back within reach.
+            horiz2 = np.sum(v[..., :2] ** 2, -1)
+            need = np.where(d > reach, v[..., 2] - np.sqrt(np.maximum(reach ** 2 - horiz2, 0.0)), 0.0)
+            z = lower_to_limit(z, z - need.max(1), margin=0.0)
+        x = solve_pose(body, c)
+
+        # Contact ground truth: planted feet, the seat under a sitter, hands on their surface.
+        contact = np.zeros((n_all, 22), bool)
+        where = np.zeros((n_all, 22, 3))
+        ground = np.zeros((n_all, 2))
+        for side in range(2):
+            for p in self.plants[side]:
+                a0, b0 = max(p.land, 0), min(p.lift, n_all - 1)
+                ground[a0:b0 + 1, side] = p.ground
+        for side in range(2):
+            flat = state[:, side] == FLAT
+            toe_down = flat | (state[:, side] == TOE)
+            contact[:, ANKLE[side]] = flat
+            contact[:, FOOT[side]] = toe_down
+            where[:, ANKLE[side], :2] = x[:, ANKLE[side], :2]
+            where[:, FOOT[side], :2] = x[:, FOOT[side], :2]
+            where[:, ANKLE[side], 2] = ground[:, side]
+            where[:, FOOT[side], 2] = ground[:, side]
+        seat = np.concatenate([s.seat if s.seat is not None else np.zeros(s.n, bool) for _, s, _ in self.segments])
+        seat_z = np.concatenate([np.full(s.n, s.seat_point[2] if s.seat_point is not None else 0.0)
+                                 for _, s, _ in self.segments])
+        for j in (PELVIS, *HIP):
+            contact[:, j] = seat
+            where[:, j, :2] = x[:, j, :2]
+            where[:, j, 2] = seat_z
+        hands = np.concatenate([s.hands if s.hands is not None else np.zeros((s.n, 2), bool)
+                                for _, s, _ in self.segments])
+        hand_pts = np.concatenate([np.broadcast_to(s.hand_points if s.hand_points is not None else np.zeros((2, 3)),
+                                                   (s.n, 2, 3)) for _, s, _ in self.segments])
+        for side in range(2):
+            contact[:, WRIST[side]] = hands[:, side]
+            where[:, WRIST[side]] = hand_pts[:, side]
+        tag = np.concatenate([s.tag for _, s, _ in self.segments])
+        keep = slice(0, n)
+        c_cut = Controls.zeros(n)
+        for k, v in c.arrays():
+            c_cut.set(k, v[keep])
+        return Motion(joints=x[keep], controls=c_cut, foot_state=state[keep], contact_xyz=where[keep],
+                      contact=contact[keep], tag=tag[keep], plants=self.plants)

@@ -1,0 +1,149 @@
+import numpy as np
+import pytest
+import torch
+
+from model.checkpoint import CheckpointError, CheckpointMeta, save_checkpoint
+from model.contact_net import ContactNet, ContactNetConfig
+from model.forecaster import Forecaster, pick_device
+from model.motion_net import MotionNet, MotionNetConfig
+
+N = 600
+
+
+@pytest.fixture(scope="module")
+def nets():
+    torch.manual_seed(0)
+    return ContactNet(ContactNetConfig.lite()).eval(), MotionNet(MotionNetConfig.lite()).eval()
+
+
+def _meta(cfg, stage="motion", **kw):
+    return CheckpointMeta(stage=stage, config=cfg.to_dict(), skeleton="smplx22", num_points=N, **kw)
+
+
+@pytest.fixture(scope="module")
+def forecaster(nets):
+    return Forecaster(nets[0], nets[1], _meta(nets[1].config), device="cpu")
+
+
+def _inputs(seed=0, n=N):
+    g = np.random.default_rng(seed)
+    rest = g.normal(size=(22, 3)).astype(np.float32) * 0.3 + np.array([0, 0, 1], np.float32)
+    past = rest[None] + np.arange(30, dtype=np.float32)[:, None, None] * np.array([0.03, 0.01, 0], np.float32)
+    pts = g.uniform(-1.5, 1.5, size=(n, 3)).astype(np.float32) + past[-1, 0]
+    pts[:, 2] = g.uniform(0, 0.1, size=n)                       # a floor-like layer
+    return past, pts
+
+
+def test_forecast_returns_world_space_arrays_of_the_documented_shapes(forecaster):
+    past, pts = _inputs()
+    out = forecaster.forecast(past, pts)
+    assert out.joints.shape == (60, 22, 3)
+    assert out.contact_maps.shape == (60, 22, N)
+    assert out.contact_points.shape == (60, 22, 4)
+    assert set(out.timings) == {"contact_maps", "contact_net", "motion_net"}
+    flags = out.contact_points[..., 3]
+    assert set(np.unique(flags)) <= {0.0, 1.0}
+    # a flagged contact point is one of the scene points
+    t, j = np.argwhere(flags == 1)[0] if flags.any() else (None, None)
+    if t is not None:
+        assert np.min(np.linalg.norm(pts - out.contact_points[t, j, :3], axis=1)) < 1e-5
+
+
+def test_moving_the_whole_world_moves_the_forecast_with_it(forecaster):
+    past, pts = _inputs()
+    shift = np.array([5.0, -3.0, 0.25], np.float32)
+    a = forecaster.forecast(past, pts)
+    b = forecaster.forecast(past + shift, pts + shift)
+    assert np.allclose(b.joints, a.joints + shift, atol=1e-4)
+    assert np.allclose(b.contact_maps, a.contact_maps, atol=1e-5)
+    fl = a.contact_points[..., 3:]
+    assert np.allclose(b.contact_points[..., :3], a.contact_points[..., :3] + shift * fl, atol=1e-4)
+
+
+def test_the_same_inputs_give_the_same_forecast(forecaster):
+    past, pts = _inputs()
+    a, b = forecaster.forecast(past, pts), forecaster.forecast(past, pts)
+    assert np.array_equal(a.joints, b.joints) and np.array_equal(a.contact_maps, b.contact_maps)
+
+
+def test_a_batch_gives_the_same_forecasts_as_one_at_a_time(forecaster):
+    (p0, s0), (p1, s1) = _inputs(0), _inputs(1)
+    batch = forecaster.forecast_batch(np.stack([p0, p1]), np.stack([s0, s1]))
+    for i, (p, s) in enumerate(((p0, s0), (p1, s1))):
+        one = forecaster.forecast(p, s)
+        assert np.allclose(batch.joints[i], one.joints, atol=1e-4)
+        assert np.allclose(batch.contact_maps[i], one.contact_maps, atol=1e-4)
+
+
+def test_an_empty_neighbourhood_forecasts_without_contacts_and_says_so(forecaster):
+    past, _ = _inputs()
+    out = forecaster.forecast(past, np.zeros((0, 3), np.float32))
+    assert out.joints.shape == (60, 22, 3) and np.isfinite(out.joints).all()
+    assert out.contact_maps.shape == (60, 22, 0)
+    assert not out.contact_points.any()
+    assert any("without contacts" in w for w in out.warnings)
+
+
+def test_fewer_points_than_trained_are_topped_up_and_maps_cover_the_given_points(forecaster):
+    past, pts = _inputs(n=50)
+    out = forecaster.forecast(past, pts)
+    assert out.contact_maps.shape == (60, 22, 50)
+
+
+def test_ground_truth_contacts_replace_stage_one(forecaster):
+    past, pts = _inputs()
+    gt = np.zeros((60, 22, 4), np.float32)
+    gt[:, 7] = np.append(pts[0], 1.0)
+    a = forecaster.forecast(past, pts, future_contacts=gt)
+    assert np.allclose(a.contact_points, gt)
+    b = forecaster.forecast(past, pts, future_contacts=np.zeros_like(gt))
+    assert not np.allclose(a.joints, b.joints)
+
+
+def test_bad_inputs_are_clear_errors(forecaster):
+    past, pts = _inputs()
+    bad = past.copy()
+    bad[3, 4, 1] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        forecaster.forecast(bad, pts)
+    with pytest.raises(ValueError, match=r"\[B, 30, 22, 3\]"):
+        forecaster.forecast(past[:20], pts)
+    with pytest.raises(ValueError, match="22, 3"):
+        forecaster.forecast(past[:, :21], pts)
+
+
+def test_checkpoint_files_load_into_an_equal_forecaster(tmp_path, nets, forecaster):
+    c, m = tmp_path / "c.safetensors", tmp_path / "m.safetensors"
+    save_checkpoint(c, nets[0].state_dict(), _meta(nets[0].config, stage="contact"))
+    save_checkpoint(m, nets[1].state_dict(), _meta(nets[1].config))
+    f = Forecaster.from_files(c, m, device="cpu")
+    past, pts = _inputs()
+    assert np.allclose(f.forecast(past, pts).joints, forecaster.forecast(past, pts).joints, atol=1e-6)
+
+
+def test_checkpoints_of_different_windows_are_refused(tmp_path, nets):
+    c, m = tmp_path / "c.safetensors", tmp_path / "m.safetensors"
+    save_checkpoint(c, nets[0].state_dict(), _meta(nets[0].config, stage="contact", sigma=0.1))
+    save_checkpoint(m, nets[1].state_dict(), _meta(nets[1].config))
+    with pytest.raises(CheckpointError, match="sigma"):
+        Forecaster.from_files(c, m, device="cpu")
+
+
+def test_missing_weights_say_how_to_get_them(tmp_path):
+    with pytest.raises(CheckpointError, match="no such file"):
+        Forecaster.from_files(tmp_path / "c.safetensors", tmp_path / "m.safetensors")
+
+
+def test_the_ablation_runs_without_a_contact_network(nets):
+    m = MotionNet(MotionNetConfig(use_contact=False)).eval()
+    f = Forecaster(None, m, _meta(m.config), device="cpu")
+    past, pts = _inputs()
+    out = f.forecast(past, pts)
+    assert out.joints.shape == (60, 22, 3) and not out.contact_points.any()
+
+
+def test_device_choice_is_checked():
+    assert pick_device("cpu").type == "cpu"
+    assert pick_device("auto").type in ("cpu", "cuda", "mps")
+    with pytest.raises(ValueError, match="unknown device"):
+        pick_device("tpu")
