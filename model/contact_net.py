@@ -30,17 +30,19 @@ PAPER_FP_BLOCKS: tuple[FPSpec, ...] = (
     ((128, 128, 64), (64, 1, 32)),
 )
 
-# CPU inference inside Blender: three levels (N -> 256 -> 64 -> 16), voxel grids of 16/8, narrow
-# channels; FPS (sequential, ~0.025 ms per centre) stays at 336 centres in all.
+# CPU inference inside Blender (METHOD.md §7: the dense Conv3d layers dominate). Three levels,
+# N -> 256 -> 64 -> 16 centres (FPS is sequential: 336 steps in all); voxel grids of 8, and 16
+# only on the final 32-channel level, where the maps need the detail; no PVConv at 64 points,
+# whose R=8 context SA2 already gives. 1.31M parameters; ~75 ms at N = 5000 on 2 CPU threads.
 LITE_SA_BLOCKS: tuple[SASpec, ...] = (
-    ((32, 1, 16), (256, 0.25, 32, (32, 64))),
+    ((32, 1, 8), (256, 0.25, 32, (32, 64))),
     ((64, 1, 8), (64, 0.5, 32, (64, 128))),
     (None, (16, 1.0, 32, (128, 128, 256))),
 )
 LITE_FP_BLOCKS: tuple[FPSpec, ...] = (
-    ((128, 128), (128, 1, 8)),
-    ((128, 64), (64, 1, 8)),
-    ((64, 64), (64, 1, 16)),
+    ((128, 64), None),
+    ((64, 64), (64, 1, 8)),
+    ((64, 32), (32, 1, 16)),
 )
 
 

@@ -54,9 +54,9 @@ def trilinear_devoxelize(grid: torch.Tensor, u: torch.Tensor, resolution: int) -
     """Trilinear interpolation of a voxel grid at the points, voxel i sitting at coordinate i.
 
     grid: [B, C, R, R, R] axes (x, y, z); u: [B, 3, N] in [0, R-1]. Returns [B, C, N].
-    An 8-corner gather (runs everywhere; grid_sample 3-D is missing on some backends). The
-    reference takes the upper corner lo+1 only where the fraction f > 0; using min(lo+1, R-1)
-    instead gives the same value, because the upper corner's weight f is 0 exactly there.
+    An 8-corner gather: it runs everywhere, while grid_sample 3-D is missing on MPS in many
+    torch releases. The reference takes the upper corner lo+1 only where the fraction f > 0;
+    min(lo+1, R-1) gives the same value, because the upper corner's weight f is 0 exactly there.
     """
     b, c = grid.shape[:2]
     n = u.shape[2]

@@ -17,7 +17,7 @@ from .feet import NEVER, Plant, minimum_jerk, smoothstep
 from .kinematics import ARM_MODES, Controls, solve_pose
 from .locomotion import Gait, Segment, Stance, ankle_xy_of, foot_target, walk, wrap, _foot_extent
 from .paths import FPS, Route
-from .scenes import Scene, Seat, StepUp, TouchSpot, points_in_boxes
+from .scenes import CLUTTER, FURNITURE, WALL, Scene, Seat, StepUp, TouchSpot, points_in_boxes
 from .timeline import TAG
 
 
@@ -47,8 +47,9 @@ def _walk_channels(seg: Segment):
     return seg
 
 
-def walk_segment(body, gait, scene, state, route, speed, final_yaw, rng):
-    seg, end = walk(body, gait, scene, state, route, speed, final_yaw, rng, TAG["walk"], TAG["stairs"])
+def walk_segment(body, gait, scene, state, route, speed, final_yaw, rng, turn_early=0.3):
+    seg, end = walk(body, gait, scene, state, route, speed, final_yaw, rng, TAG["walk"], TAG["stairs"],
+                    turn_early=turn_early)
     return _walk_channels(seg), end
 
 
@@ -177,7 +178,7 @@ def plan_sit(body: Body, gait: Gait, scene: Scene, seat: Seat, rng) -> SitPlan |
 def sit(body: Body, gait: Gait, state: Stance, plan: SitPlan, rng):
     """Lower onto the seat, stay, stand up again; feet planted throughout."""
     k = body.height / 1.7
-    t_down, t_hold, t_up = (int(rng.uniform(*r) * FPS) for r in ((0.9, 1.6), (1.0, 3.5), (0.9, 1.5)))
+    t_down, t_hold, t_up = (int(rng.uniform(*r) * FPS) for r in ((0.9, 1.6), (1.2, 4.0), (0.9, 1.5)))
     n = t_down + t_hold + t_up
     ch, amps = standing_channels(gait, n)
     p0, p1 = state.pelvis.copy(), plan.seated
@@ -185,12 +186,14 @@ def sit(body: Body, gait: Gait, state: Stance, plan: SitPlan, rng):
     lean = np.zeros(n)
     tilt = np.zeros(n)
     seated_tilt = rng.uniform(-0.25, -0.05)
-    peak_down, peak_up = rng.uniform(0.35, 0.65), rng.uniform(0.45, 0.8)
+    peak_down, peak_up = rng.uniform(0.45, 0.8), rng.uniform(0.55, 0.9)
     u = np.arange(t_down) / max(t_down - 1, 1)
     pelvis[:t_down, :2] = p0[:2] + (p1[:2] - p0[:2]) * minimum_jerk(np.clip(u * 1.15, 0, 1))[:, None]
     pelvis[:t_down, 2] = p0[2] + (p1[2] - p0[2]) * minimum_jerk(u ** 1.1)
     lean[:t_down] = gait.lean + (plan.recline - gait.lean) * minimum_jerk(u) + peak_down * np.sin(np.pi * u) ** 1.5
-    tilt[:t_down] = gait.pelvis_tilt + (seated_tilt - gait.pelvis_tilt) * minimum_jerk(u)
+    # The pelvis rolls back only once the weight is on the seat; before that the trunk leans
+    # forward over the feet.
+    tilt[:t_down] = gait.pelvis_tilt + (seated_tilt - gait.pelvis_tilt) * minimum_jerk((u - 0.5) / 0.5)
     th = np.arange(t_hold) / FPS
     pelvis[t_down:t_down + t_hold] = p1
     pelvis[t_down:t_down + t_hold, 2] += 0.003 * np.sin(2 * np.pi * 0.25 * th)
@@ -201,7 +204,7 @@ def sit(body: Body, gait: Gait, state: Stance, plan: SitPlan, rng):
     pelvis[sl, :2] = p1[:2] + (p0[:2] - p1[:2]) * minimum_jerk(u ** 0.8)[:, None]
     pelvis[sl, 2] = p1[2] + (p0[2] - p1[2]) * minimum_jerk(np.clip((u - 0.15) / 0.85, 0, 1))
     lean[sl] = plan.recline + (gait.lean - plan.recline) * minimum_jerk(u) + peak_up * np.sin(np.pi * u ** 0.8) ** 1.5
-    tilt[sl] = seated_tilt + (gait.pelvis_tilt - seated_tilt) * minimum_jerk(u)
+    tilt[sl] = seated_tilt + (gait.pelvis_tilt - seated_tilt) * minimum_jerk(u / 0.5)
     ch["spine_pitch"], ch["pitch"] = lean, tilt
     ch["head_pitch"] = gait.head_pitch - 0.5 * (lean - gait.lean)
     hy, hp = _look_around(rng, t_hold, amount=0.6)
@@ -276,8 +279,11 @@ def plan_touch(body: Body, gait: Gait, scene: Scene, spot: TouchSpot, rng) -> To
     sh = x[:, [16, 17]]
     ratio = np.linalg.norm(sh - wrists[None], axis=-1) / body.arm_length[None]
     ok = np.all(ratio[:, hands] <= 0.93, 1) & np.all(ratio[:, hands] >= 0.55, 1)
-    # Nothing of the body inside the furniture or wall (the hands are checked on the way in).
-    ok &= ~points_in_boxes(x[:, [0, 3, 6, 9, 12, 15, 16, 17, 1, 2, 4, 5]], scene.boxes, -0.03).any(1)
+    # Nothing of the body inside the furniture or wall (the hands are checked on the way in), and
+    # room for the knees and feet of the last steps in (a knee swings ~25 cm ahead).
+    ok &= ~points_in_boxes(x[:, [0, 3, 6, 9, 12, 15, 16, 17, 1, 2]], scene.boxes, -0.04).any(1)
+    grown = scene.boxes + np.array([-0.28, -0.28, -0.02, 0.28, 0.28, 0.02])
+    ok &= ~points_in_boxes(x[:, [4, 5, 7, 8, 10, 11]], grown[np.isin(scene.kind, (WALL, FURNITURE, CLUTTER))]).any(1)
     if not ok.any():
         return None
     want = rng.uniform(0.72, 0.9)
@@ -300,7 +306,7 @@ def plan_touch(body: Body, gait: Gait, scene: Scene, spot: TouchSpot, rng) -> To
 
 def touch(body: Body, gait: Gait, state: Stance, plan: TouchPlan, rng):
     """Reach to the spot, rest the hand (leaning on it a little), let go."""
-    t_reach, t_hold, t_rel = (int(rng.uniform(*r) * FPS) for r in ((0.5, 0.9), (0.6, 3.0), (0.45, 0.8)))
+    t_reach, t_hold, t_rel = (int(rng.uniform(*r) * FPS) for r in ((0.5, 0.9), (1.0, 3.5), (0.45, 0.8)))
     n = t_reach + t_hold + t_rel
     ch, amps = standing_channels(gait, n)
     t = np.arange(n, dtype=float)

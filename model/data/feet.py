@@ -46,6 +46,28 @@ def minimum_jerk(u):
     return u * u * u * (10 - 15 * u + 6 * u * u)
 
 
+def _trapezoid_table(ramp=0.3, n=2001):
+    u = np.linspace(0.0, 1.0, n)
+    v = _smoothstep(u / ramp) * _smoothstep((1 - u) / ramp)
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]))])
+    return u, s / s[-1], float(v.max() / (s[-1] / (n - 1)))
+
+
+def _smoothstep(u):
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3 - 2 * u)
+
+
+_TRAP_U, _TRAP_S, SWING_PEAK = _trapezoid_table()
+
+
+def swing_profile(u):
+    """Progress 0 -> 1 of a foot swing: speed ramps up and down over 30 % of the swing each way
+    and is flat between, like a real foot (peak speed SWING_PEAK ~ 1.43 x the mean, where a
+    minimum-jerk profile would reach 1.875 x)."""
+    return np.interp(np.clip(u, 0.0, 1.0), _TRAP_U, _TRAP_S)
+
+
 def smoothstep(u):
     u = np.clip(u, 0.0, 1.0)
     return u * u * (3 - 2 * u)
@@ -198,7 +220,7 @@ def _swing(body, side, a: Plant, b: Plant, toe, yaw, pitch, f, surface):
     th0, th1 = pitch[t0, side], pitch[t1, side]
     y0 = yaw[t0, side]
     y1 = y0 + (yaw[t1, side] - y0 + np.pi) % (2 * np.pi) - np.pi
-    m = minimum_jerk(u)
+    m = swing_profile(u)
     rise = b.ground - a.ground
     # Up a step the foot rises early; down a step it travels first and drops late.
     uv = u ** 0.6 if rise > 0.05 else (u ** 1.6 if rise < -0.05 else u)
@@ -209,19 +231,23 @@ def _swing(body, side, a: Plant, b: Plant, toe, yaw, pitch, f, surface):
     # Mid-swing the foot flattens (toes slightly up) on its way from toe-off to heel strike.
     fp = th0 * (1 - smoothstep(u / 0.6)) + th1 * smoothstep((u - 0.4) / 0.6) - 0.08 * bump
     track = np.concatenate([xy, z[:, None]], 1)
-    # Lift the arc wherever a sole point (heel, ankle, foot joint, toe tip) would come within
-    # 1.5 cm of the surface under it; a plateau-shaped lift keeps the ends planted-smooth.
+    # Lift the arc wherever a sole point (heel, ankle, foot joint, toe tip) would come too close
+    # to the surface under it. The clearance wanted fades in/out near the ends (the foot is
+    # leaving / reaching its plant there), and the lift is plateau-shaped so the ends stay smooth.
+    # Toes bend at the foot joint: with the heel up they stay level instead of digging in.
     r = foot_frame(fy, fp)
-    v = body.ankle_to_foot[side]
-    ankle = track - apply(r, v)
-    pts = np.stack([ankle + apply(r, body.heel[side]), ankle, track, track + apply(r, body.toe_tip[side])], 1)
+    ankle = track - apply(r, body.ankle_to_foot[side])
+    tip = track + apply(foot_frame(fy, np.minimum(fp, 0.0)), body.toe_tip[side])
+    pts = np.stack([ankle + apply(r, body.heel[side]), ankle, track, tip], 1)
     need = np.array([0.012, body.ankle_height * 0.8, body.foot_height + 0.004, 0.008])
+    fade = smoothstep(u / 0.15) * smoothstep((1 - u) / 0.15)
+    base = np.array([0.0, 0.75 * body.ankle_height, body.foot_height - 0.002, -0.002])
     below = np.full(len(f), max(a.ground, b.ground) + 0.02)
     ground = surface(pts[..., :2].reshape(-1, 2), np.repeat(below, 4)).reshape(len(f), 4)
-    deficit = (ground + need - pts[..., 2]).max(1)
+    want = ground + base + (need - base) * fade[:, None]
+    deficit = (want - pts[..., 2]).max(1)
     window = smoothstep(u / 0.3) * smoothstep((1 - u) / 0.3)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        scale = np.where(deficit > 0, deficit / np.maximum(window, 0.05), 0.0).max(initial=0.0)
+    scale = np.where(deficit > 0, deficit / np.maximum(window, 0.05), 0.0).max(initial=0.0)
     track[:, 2] += scale * window
     toe[f, side] = track
     yaw[f, side] = fy

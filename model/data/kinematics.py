@@ -21,7 +21,7 @@ ARM_MODES = ("world", "pelvis", "chest", "thigh")
 MIRROR = np.array([[1.0, 1.0, 1.0], [1.0, -1.0, 1.0]])      # left-side offsets -> (left, right)
 # Elbow hints in the chest frame for each way of placing a hand (left side; y mirrors): elbows go
 # down and back when reaching, out when the hands rest on the hips, down when crossing the arms.
-_POLES = {"world": (-0.5, 0.6, -0.7), "pelvis": (-0.4, 1.0, -0.3), "chest": (0.2, 0.7, -0.8),
+_POLES = {"world": (-0.15, 0.5, -0.85), "pelvis": (-0.4, 1.0, -0.3), "chest": (0.2, 0.7, -0.8),
           "thigh": (-0.3, 0.5, -0.8)}
 
 
@@ -109,6 +109,9 @@ class Controls:
     # the pelvis/spine3 joint; thigh: (fraction hip->knee, up, outward) on the thigh.
     arm_target: dict = field(default_factory=dict)
     arm_weight: dict = field(default_factory=dict)
+    # Applied after the blend: a world wrist target that wins by its weight (collision fixes).
+    hand_override: np.ndarray | None = None          # [F, 2, 3]
+    hand_override_weight: np.ndarray | None = None   # [F, 2]
 
     @classmethod
     def zeros(cls, f: int) -> "Controls":
@@ -223,6 +226,9 @@ def solve_pose(body: Body, c: Controls) -> np.ndarray:
                 p = along + t[..., 1:2] * np.array([0, 0, 1.0]) + t[..., 2:3] * out
             target = target + wm * p
             pole = pole + wm * apply(chest[:, None], np.array(_POLES[m]) * MIRROR)
+    if c.hand_override is not None:
+        w = c.hand_override_weight[..., None]
+        target = (1 - w) * target + w * c.hand_override
     elbow, wrist = two_bone_ik(x[:, SHOULDER], target, pole, body.upper_arm[None], body.forearm[None])
     x[:, ELBOW], x[:, WRIST] = elbow, wrist
     return x

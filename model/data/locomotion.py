@@ -16,9 +16,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .character import Body
-from .feet import NEVER, Plant, minimum_jerk, smoothstep
-from .paths import FPS, Route, at, speed_profile, timing
+from .feet import NEVER, SWING_PEAK, Plant, minimum_jerk, smoothstep
+from .paths import FPS, MIN_ROUTE, Route, at, speed_profile, timing
 from .scenes import Flight, Scene
+
+
+MAX_FOOT_SPEED = 5.4        # m/s, peak of a swing (real feet reach ~3.5x walking speed)
 
 
 @dataclass(frozen=True)
@@ -57,8 +60,8 @@ def sample_gait(rng: np.random.Generator, body: Body) -> Gait:
                 arm_swing=u(0.12, 0.45), arm_base=u(-0.05, 0.12), arm_abduct=u(0.03, 0.14),
                 elbow=u(0.1, 0.45), lean=u(-0.03, 0.12), pelvis_tilt=u(-0.05, 0.12),
                 head_pitch=u(-0.05, 0.2), bob=u(0.008, 0.025), sway=u(0.01, 0.03), pelvis_rot=u(0.02, 0.09),
-                hip_drop=u(0.0, 0.06), turn_rate=u(1.6, 2.6), accel=u(0.6, 1.3), decel=u(0.7, 1.4),
-                lateral=u(0.6, 1.6), stair_cadence=u(1.5, 2.1), step_to=bool(rng.random() < 0.15))
+                hip_drop=u(0.0, 0.06), turn_rate=u(2.0, 3.2), accel=u(0.8, 1.5), decel=u(0.9, 1.6),
+                lateral=u(1.0, 2.0), stair_cadence=u(1.5, 2.1), step_to=bool(rng.random() < 0.15))
 
 
 @dataclass
@@ -159,28 +162,28 @@ def _snap(body, side, fl: Flight, up: bool, ankle_xy, k_feet, step_to, toe_out):
 
 
 def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, speed: float,
-         final_yaw: float | None, rng: np.random.Generator, tag_walk: int, tag_stairs: int) -> tuple[Segment, Stance]:
-    """Walk the route from `state` (standing) to its end, then face final_yaw, and stop."""
+         final_yaw: float | None, rng: np.random.Generator, tag_walk: int, tag_stairs: int,
+         turn_early: float = 0.3) -> tuple[Segment, Stance]:
+    """Walk the route from `state` (standing) to its end, then face final_yaw, and stop.
+    `turn_early`: fraction of the final turn made while still moving (backing up to a seat)."""
     stair_speed = min([fl.run * gait.stair_cadence * (0.5 if gait.step_to else 1.0)
                        for _, _, fl, _ in route.stairs] or [speed])
     v = speed_profile(route, speed, gait.accel, gait.decel, gait.lateral, stair_speed)
     s_move = timing(route, v)
     # Turning at the start (in place when large) and at the end.
-    d0 = wrap(route.heading[0] - state.yaw) if route.length > 0.05 else 0.0
-    d1 = wrap(final_yaw - (route.heading[-1] if route.length > 0.05 else state.yaw)) \
-        if final_yaw is not None else 0.0
-    if route.length <= 0.05:
-        d0, d1 = 0.0, d1 + 0.0
+    moving = route.length >= MIN_ROUTE
+    d0 = wrap(route.heading[0] - state.yaw) if moving else 0.0
+    d1 = wrap(final_yaw - (route.heading[-1] if moving else state.yaw)) if final_yaw is not None else 0.0
     t_turn0 = (abs(d0) / gait.turn_rate + 0.3) * FPS if abs(d0) > 0.5 else 0.5 * FPS
     t_turn1 = (abs(d1) / gait.turn_rate + 0.3) * FPS if abs(d1) > 0.5 else 0.5 * FPS
-    t_walk = int(0.6 * t_turn0) if abs(d0) > 0.5 else 0
-    t1_start = max(t_walk + len(s_move) - 0.3 * t_turn1, 0.0)
+    t_walk = int(0.45 * t_turn0) if abs(d0) > 0.5 else 0
+    t1_start = max(t_walk + len(s_move) - turn_early * t_turn1, 0.0)
     n_root = int(max(t_walk + len(s_move), t1_start + t_turn1)) + 1
     n_max = n_root + int(4 * FPS)
     t = np.arange(n_max, dtype=float)
     s = np.concatenate([np.zeros(t_walk), s_move, np.full(n_max - t_walk - len(s_move), s_move[-1])])
     xy, heading = at(route, s)
-    if route.length <= 0.05:
+    if not moving:
         heading = np.full(n_max, state.yaw)
         xy = np.repeat(state.pelvis[None, :2], n_max, 0)
     else:
@@ -223,11 +226,12 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
         side = (first + i) % 2
         land_ph = 0.9 + i
         t_land = int(round(time_at(land_ph)))
-        t_lift = int(round(time_at(land_ph - 0.8)))
+        t_lift = int(round(time_at(land_ph - 0.84)))
         t_mid = time_at(land_ph + 0.6)
         if land_ph > phase[-1]:
             break
-        t_lift = max(t_lift, last_land + 1, (feet[side].land + 3) if feet[side].land > -NEVER else 0)
+        # (plants from earlier behaviours landed before this walk began: frame 0 is their floor)
+        t_lift = max(t_lift, last_land + 1, (feet[side].land + 3) if own[side] else 0)
         t_land = max(t_land, t_lift + 7)
         tm = min(int(round(t_mid)), n_root - 1)
         p_xy, p_yaw = xy[tm], yaw[tm]
@@ -251,6 +255,12 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
                 snapped = True
             break
         toe = foot_target(body, side, ankle, fyaw, ground)
+        # A long step in a short swing would whip the foot: lift earlier (less double support)
+        # so the swing's peak speed stays under MAX_FOOT_SPEED.
+        t_min = SWING_PEAK * np.linalg.norm(toe - cur.toe) / MAX_FOOT_SPEED * FPS
+        if t_land - t_lift < t_min:
+            t_lift = max(int(np.floor(t_land - t_min)), last_land + 1, (cur.land + 3) if own[side] else 0)
+            t_land = max(t_land, int(np.ceil(t_lift + t_min)))
         moved = np.linalg.norm(toe - cur.toe) > 0.03 or abs(wrap(fyaw - cur.yaw)) > 0.15
         done_root = t_mid >= n_root - 1
         if moved or (snapped and np.linalg.norm(toe - cur.toe) > 0.005):

@@ -16,6 +16,7 @@ import numpy as np
 from .scenes import GRID, Flight, Scene
 
 DS = 0.02                    # route resampling step (m)
+MIN_ROUTE = 0.1              # shorter routes are not walked (turn in place instead)
 FPS = 30.0
 
 
@@ -317,7 +318,7 @@ def speed_profile(route: Route, v_max: float, accel: float, decel: float, latera
 def timing(route: Route, v: np.ndarray, smooth_s: float = 0.2) -> np.ndarray:
     """Arc length per frame at 30 fps, from rest to rest, [F] metres; the speed is smoothed in
     time (Gaussian, `smooth_s` seconds) so accelerations ramp in and out."""
-    if route.length < 1e-6:
+    if route.length < MIN_ROUTE:
         return np.zeros(1)
     dt = 2 * DS / np.maximum(v[1:] + v[:-1], 1e-3)
     t = np.r_[0.0, np.cumsum(dt)]

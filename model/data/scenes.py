@@ -285,9 +285,9 @@ def _platform(b: _Builder, room, max_height) -> bool:
     run = rng.uniform(0.26, 0.34)
     flight_len = (risers - 1) * run
     depth_max = min(3.2, across_len - flight_len - 1.6)
-    if depth_max < 1.3:
+    if depth_max < 1.15:
         return False
-    depth = rng.uniform(1.3, depth_max)
+    depth = rng.uniform(1.15, depth_max)
     plen = along_len if rng.random() < 0.5 else rng.uniform(min(2.4, along_len), along_len)
     start = 0.0 if rng.random() < 0.5 else along_len - plen
     width = rng.uniform(0.8, min(1.5, plen - 0.2))
@@ -351,6 +351,8 @@ def _place(b: _Builder, region, size, z0, zhi, gap, against_wall_face=None, trie
     With `against_wall_face` (unit 2-vector), the footprint's back touches a wall on that side."""
     rng = b.rng
     x0, y0, x1, y1 = region
+    if x1 - x0 < size[0] or y1 - y0 < size[1]:
+        return None
     for _ in range(tries):
         if against_wall_face is None:
             c = np.array((rng.uniform(x0 + size[0] / 2, x1 - size[0] / 2),
@@ -367,8 +369,6 @@ def _place(b: _Builder, region, size, z0, zhi, gap, against_wall_face=None, trie
                 c[1] = y0 + size[1] / 2
             else:
                 c[1] = y1 - size[1] / 2
-        if x1 - x0 < size[0] or y1 - y0 < size[1]:
-            return None
         r = _rect(c[0], c[1], size[0], size[1])
         if b.footprint_free(*r, z0, zhi, gap):
             return c
@@ -660,8 +660,8 @@ def _try_scene(rng, scene_id):
     if max_h > 0.35 and rng.random() < 0.9:
         order = rng.permutation(len(rooms))
         want = 2 if rng.random() < 0.3 else 1
-        for r in order:
-            for _ in range(4):
+        for r in list(order) * 2:
+            for _ in range(5):
                 if _platform(b, rooms[r], max_h):
                     n_platforms += 1
                     break

@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .character import ANKLE, FOOT, HIP, PELVIS, WRIST, Body
+from .character import ANKLE, ELBOW, FOOT, HIP, PELVIS, WRIST, Body
 from .feet import FLAT, LEG_REACH, NEVER, SWING, TOE, foot_tracks, gait_phase, lower_to_limit, \
     pelvis_height_limit, smoothstep
 from .kinematics import ARM_MODES, Controls, ankle_from_toe, hip_positions, solve_pose
@@ -59,6 +59,10 @@ class Timeline:
         self.segments.append((off, seg, blend))
         self.n += seg.n
         self.state = end
+
+    def _hand_contacts(self) -> np.ndarray:
+        return np.concatenate([s.hands if s.hands is not None else np.zeros((s.n, 2), bool)
+                               for _, s, _ in self.segments])
 
     def finish(self, frames: int | None = None) -> Motion:
         """Solve the first `frames` frames (all when None)."""
@@ -131,6 +135,7 @@ class Timeline:
             need = np.where(d > reach, v[..., 2] - np.sqrt(np.maximum(reach ** 2 - horiz2, 0.0)), 0.0)
             z = lower_to_limit(z, z - need.max(1), margin=0.0)
         x = solve_pose(body, c)
+        x = _keep_hands_out(body, c, x, self.scene, self._hand_contacts())
 
         # Contact ground truth: planted feet, the seat under a sitter, hands on their surface.
         contact = np.zeros((n_all, 22), bool)
@@ -156,8 +161,7 @@ class Timeline:
             contact[:, j] = seat
             where[:, j, :2] = x[:, j, :2]
             where[:, j, 2] = seat_z
-        hands = np.concatenate([s.hands if s.hands is not None else np.zeros((s.n, 2), bool)
-                                for _, s, _ in self.segments])
+        hands = self._hand_contacts()
         hand_pts = np.concatenate([np.broadcast_to(s.hand_points if s.hand_points is not None else np.zeros((2, 3)),
                                                    (s.n, 2, 3)) for _, s, _ in self.segments])
         for side in range(2):
@@ -170,3 +174,73 @@ class Timeline:
             c_cut.set(k, v[keep])
         return Motion(joints=x[keep], controls=c_cut, foot_state=state[keep], contact_xyz=where[keep],
                       contact=contact[keep], tag=tag[keep], plants=self.plants)
+
+
+def _push_out(p, lo, hi, margin):
+    """Displacement [N, 3] moving points p out of the boxes they are in (grown by margin), along
+    the shallowest way out (never down through a floor: only sideways or up)."""
+    d = np.zeros_like(p)
+    glo, ghi = lo - margin, hi + margin
+    inside = np.all((p[:, None] > glo[None]) & (p[:, None] < ghi[None]), -1)      # [N, K]
+    for i, k in np.argwhere(inside):
+        q = p[i] + d[i]
+        if not np.all((q > glo[k]) & (q < ghi[k])):
+            continue
+        cand = np.array([glo[k, 0] - q[0], ghi[k, 0] - q[0], glo[k, 1] - q[1], ghi[k, 1] - q[1],
+                         ghi[k, 2] - q[2]])
+        j = int(np.argmin(np.abs(cand)))
+        d[i, (0, 0, 1, 1, 2)[j]] += cand[j]
+    return d
+
+
+def _keep_hands_out(body, c, x, scene, hand_contact, margin=0.025):
+    """Arms are not planned around furniture; where an elbow or wrist (not touching on purpose)
+    would enter a solid, steer the wrist out by arm IK, eased in and out over ~0.3 s."""
+    boxes_lo, boxes_hi = scene.lo, scene.hi
+    for _ in range(3):
+        fix = np.zeros((len(x), 2, 3))
+        bad = np.zeros((len(x), 2), bool)
+        for side in range(2):
+            for j in (WRIST[side], ELBOW[side]):
+                d = _push_out(x[:, j], boxes_lo, boxes_hi, margin)
+                hit = np.any(d != 0, -1) & ~hand_contact[:, side]
+                fix[hit, side] += d[hit]
+                bad[:, side] |= hit
+        if not bad.any():
+            break
+        w = np.zeros((len(x), 2))
+        target = np.zeros((len(x), 2, 3))
+        for side in range(2):
+            # Spread each correction over neighbouring frames (max-filter then ease).
+            b = bad[:, side].astype(float)
+            w[:, side] = _spread(b, 5)
+            dd = np.stack([_spread_signed(fix[:, side, a], 5) for a in range(3)], -1)
+            target[:, side] = x[:, WRIST[side]] + dd
+        prev_w = c.hand_override_weight if c.hand_override_weight is not None else np.zeros_like(w)
+        prev_t = c.hand_override if c.hand_override is not None else target
+        c.hand_override = np.where((w > prev_w)[..., None], target, prev_t)
+        c.hand_override_weight = np.maximum(w, prev_w)
+        x = solve_pose(body, c)
+    return x
+
+
+def _spread(b, r):
+    """Max-filter of radius r then a smooth ramp: 1 on and near flagged frames, easing to 0."""
+    n = len(b)
+    pad = np.pad(b, r)
+    wide = np.max(np.stack([pad[i:i + n] for i in range(2 * r + 1)]), 0)
+    k = np.hanning(2 * r + 3)[1:-1]
+    out = np.convolve(np.pad(wide, r), k / k.max(), mode="valid") / (k.sum() / k.max())
+    return np.clip(np.maximum(out * 1.6, b), 0.0, 1.0)
+
+
+def _spread_signed(v, r):
+    """Like _spread for a signed correction: the largest-magnitude value nearby, eased."""
+    n = len(v)
+    pad = np.pad(v, r)
+    stack = np.stack([pad[i:i + n] for i in range(2 * r + 1)])
+    idx = np.abs(stack).argmax(0)
+    wide = stack[idx, np.arange(n)]
+    k = np.hanning(2 * r + 3)[1:-1]
+    sm = np.convolve(np.pad(wide, r), k / k.sum(), mode="valid")
+    return np.where(np.abs(sm) > np.abs(v), sm, v)
