@@ -159,12 +159,14 @@ class ContactNet(nn.Module):
         return h.reshape(b, self.config.dct_n * j, n)
 
     def forward(self, pose: torch.Tensor, points: torch.Tensor,
-                past_maps: torch.Tensor) -> torch.Tensor:
-        """Contact maps of all P+T frames.
+                past_maps: torch.Tensor, future_only: bool = False) -> torch.Tensor:
+        """Contact maps of all P+T frames (training), or of the T future frames only (inference:
+        decoding the past costs time and memory nobody reads).
 
         pose: [B, P, J*3] in the `skeleton.to_model_pose` representation (metres);
         points: [B, N, 3] scene points, same frame and units; past_maps: [B, P, J, N] (eq. 1-2).
-        Returns [B, P+T, J, N], unbounded (no sigmoid, as the authors).
+        Returns [B, P+T, J, N] (or [B, T, J, N] with future_only), unbounded (no sigmoid, as the
+        authors).
         """
         self._check_inputs(pose, points, past_maps)
         b, _, j, n = past_maps.shape
@@ -187,7 +189,8 @@ class ContactNet(nn.Module):
 
         residual = self.out_mlp(features.transpose(1, 2)).transpose(1, 2)  # [B, L*J, N]
         out = (coeffs + residual).reshape(b, self.config.dct_n, j * n)     # eq. 6
-        return torch.matmul(self.idct_l, out).reshape(b, -1, j, n)
+        idct = self.idct_l[self.config.past:] if future_only else self.idct_l
+        return torch.matmul(idct, out).reshape(b, -1, j, n)
 
 
 def contact_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:

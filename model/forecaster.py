@@ -168,8 +168,7 @@ class Forecaster:
             timings["contact_maps"] = time.perf_counter() - t0
             t1 = time.perf_counter()
             torch.manual_seed(self.seed)
-            all_maps = self.contact_net(pose, net_pts, past_maps)         # [B, P+T, J, N']
-            fut = all_maps[:, meta.past:, :, :n]
+            fut = self.contact_net(pose, net_pts, past_maps, future_only=True)[..., :n]  # [B, T, J, N]
             cont = contact_points(fut, pts, self.eps)
             maps = fut
             timings["contact_net"] = time.perf_counter() - t1

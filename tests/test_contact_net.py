@@ -133,3 +133,14 @@ def test_forward_rejects_maps_of_the_wrong_shape():
     pose, points, past, _ = inputs(1, 64)
     with pytest.raises(ValueError, match="past_maps"):
         net(pose, points, past[:, :, :21])
+
+
+def test_future_only_decoding_equals_the_future_part_of_all_frames():
+    torch.manual_seed(0)
+    net = ContactNet(ContactNetConfig.lite(num_joints=22)).eval()
+    pose, points, past_maps = torch.randn(1, 30, 66), torch.rand(1, 300, 3), torch.rand(1, 30, 22, 300)
+    with torch.no_grad():
+        full = net(pose, points, past_maps)
+        fut = net(pose, points, past_maps, future_only=True)
+    assert fut.shape == (1, 60, 22, 300)
+    assert torch.allclose(fut, full[:, 30:], atol=1e-5)

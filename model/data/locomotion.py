@@ -61,7 +61,7 @@ def sample_gait(rng: np.random.Generator, body: Body) -> Gait:
                 elbow=u(0.1, 0.45), lean=u(-0.03, 0.12), pelvis_tilt=u(-0.05, 0.12),
                 head_pitch=u(-0.05, 0.2), bob=u(0.008, 0.025), sway=u(0.01, 0.03), pelvis_rot=u(0.02, 0.09),
                 hip_drop=u(0.0, 0.06), turn_rate=u(2.0, 3.2), accel=u(0.8, 1.5), decel=u(0.9, 1.6),
-                lateral=u(1.0, 2.0), stair_cadence=u(1.5, 2.1), step_to=bool(rng.random() < 0.15))
+                lateral=u(1.0, 2.0), stair_cadence=u(1.5, 2.1), step_to=bool(rng.random() < 0.08))
 
 
 @dataclass
@@ -196,7 +196,7 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
     omega = np.gradient(yaw) * FPS
     on_stairs = np.zeros(n_max, bool)
     for s0, s1, fl, up in route.stairs:
-        on_stairs |= (s >= s0 + 0.2) & (s <= s1 - 0.2)
+        on_stairs |= (s >= s0 + 0.25) & (s <= s1 - 0.25)
 
     # Cadence: steps lengthen with speed (and stature); turning in place still needs steps.
     step_len = gait.step_scale * body.height * np.clip(vel / 1.3, 0.05, 2.0) ** 0.55

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .scenes import GRID, Flight, Scene
+from .scenes import GRID, LANDING, Flight, Scene
 
 DS = 0.02                    # route resampling step (m)
 MIN_ROUTE = 0.1              # shorter routes are not walked (turn in place instead)
@@ -304,7 +304,9 @@ def speed_profile(route: Route, v_max: float, accel: float, decel: float, latera
     lim = np.minimum(v_max, np.sqrt(lateral / np.maximum(route.curvature, 1e-6)))
     s = DS * np.arange(n)
     for s0, s1, _, _ in route.stairs:
-        lim[(s >= s0) & (s <= s1)] = np.minimum(lim[(s >= s0) & (s <= s1)], stair_speed)
+        # Slow on the flight itself (from a step before the first riser to one past the last).
+        on = (s >= s0 + LANDING - 0.3) & (s <= s1 - LANDING + 0.3)
+        lim[on] = np.minimum(lim[on], stair_speed)
     v = lim.copy()
     v[0] = 0.0
     for i in range(1, n):

@@ -15,7 +15,7 @@ from .feet import NEVER, Plant
 from .locomotion import Gait, Stance, foot_target
 from .paths import plan_route
 from .scenes import Scene
-from .timeline import Motion, Timeline
+from .timeline import TAG, TAGS, Motion, Timeline, crop
 
 ACTIVITIES = ("sit", "touch", "step", "idle", "wander", "stairs")
 _WEIGHTS = np.array([1.0, 1.0, 0.9, 0.9, 0.2, 1.1])
@@ -83,6 +83,18 @@ def _start_at_activity(body, gait, scene, rng, kind):
                 st = _stance_at(body, gait, scene, plan.spot.level, plan.stand_xy, plan.yaw)
                 st.exit = plan.stand_xy + plan.spot.side * 0.5
                 return st, lambda tl: [touch(body, gait, tl.state, plan, rng)]
+    elif kind == "stairs" and scene.flights:
+        # A little way before either end of a flight, facing roughly towards it.
+        fl = scene.flights[int(rng.integers(0, len(scene.flights)))]
+        up = rng.random() < 0.5
+        level = fl.lower if up else fl.upper
+        travel = fl.axis if up else -fl.axis
+        for _ in range(6):
+            xy = fl.landing(not up) - travel * rng.uniform(0.6, 2.0) + np.array(
+                (-travel[1], travel[0])) * rng.uniform(-0.8, 0.8)
+            if scene.is_free(level, xy):
+                yaw = float(np.arctan2(travel[1], travel[0]) + rng.uniform(-1.5, 1.5))
+                return _stance_at(body, gait, scene, level, xy, yaw), lambda tl: []
     elif kind == "step":
         for i in rng.permutation(len(scene.steps))[:4]:
             plan = plan_step(body, gait, scene.steps[i], rng)
@@ -93,12 +105,15 @@ def _start_at_activity(body, gait, scene, rng, kind):
     return None
 
 
+MAX_ROUTE = 8.0      # metres; longer routes are declined for a nearer target when one exists
+
+
 def _walk_to(tl: Timeline, body, gait, scene, rng, level, goal_xy, final_xy, final_yaw, via=None,
-             turn_early=0.3) -> bool:
+             turn_early=0.3, max_length=MAX_ROUTE) -> bool:
     st = tl.state
     route = plan_route(scene, st.pelvis[:2], st.level, goal_xy, level, rng, via=via, exit_xy=st.exit,
                        final_xy=final_xy)
-    if route is None:
+    if route is None or route.length > max_length:
         return False
     speed = 0.5 + 1.3 * float(rng.random()) ** 0.75      # 0.5-1.8 m/s, mean ~1.24
     seg, end = walk_segment(body, gait, scene, st, route, speed, final_yaw, rng, turn_early)
@@ -141,7 +156,7 @@ def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng) -> bool:
             d = np.array((c * travel[0] - s_ * travel[1], s_ * travel[0] + c * travel[1]))
             goal = far + d * rng.uniform(0.4, 1.8)
             if scene.is_free(target_level, goal):
-                return _walk_to(tl, body, gait, scene, rng, target_level, goal, None, None)
+                return _walk_to(tl, body, gait, scene, rng, target_level, goal, None, None, max_length=12.0)
         return False
     if kind == "wander":
         goal = _random_free(scene, level, rng)
@@ -151,7 +166,7 @@ def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng) -> bool:
         if rng.random() < 0.3:
             v = _random_free(scene, st.level, rng)
             via = [v] if v is not None else None
-        return _walk_to(tl, body, gait, scene, rng, level, goal, None, None, via=via)
+        return _walk_to(tl, body, gait, scene, rng, level, goal, None, None, via=via, max_length=12.0)
     if kind == "sit":
         seats = [s for s in scene.seats if s.level == level]
         for i in _nearby_first(rng, st.pelvis[:2], [s.front for s in seats], 4):
@@ -218,8 +233,10 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
 
     start = None
     first = next_kind()
-    if first in ("sit", "touch", "step") and rng.random() < 0.8:
+    if first != "idle" and first != "wander":
         start = _start_at_activity(body, gait, scene, rng, first)
+        if start is not None and first == "stairs":
+            agenda.insert(0, "stairs")             # standing near the flight; now take it
     if start is None:
         agenda.insert(0, first)
         tl = Timeline(body, scene, standing_start(body, gait, scene, rng))
@@ -233,7 +250,8 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
             tl.add(seg, end, int(rng.integers(9, 16)))
         tl.state.exit = stance.exit
     failures = 0
-    while tl.n < frames:
+    # Act for longer than needed, then keep the stretch richest in activity.
+    while tl.n < int(frames * 1.6):
         kind = next_kind()
         if _try_activity(tl, kind, body, gait, scene, rng):
             failures = 0
@@ -245,4 +263,19 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
             seg, end = idle(body, gait, tl.state, rng, rng.uniform(1.0, 2.0))
             tl.add(seg, end)
             failures = 0
-    return tl.finish(frames)
+    motion = tl.finish()
+    return crop(motion, _richest_start(motion.tag, frames), frames)
+
+
+def _richest_start(tag: np.ndarray, frames: int) -> int:
+    """Start frame of the `frames`-long stretch with the most non-walking activity (each kind
+    counted up to 5 s, so a stretch with several kinds beats one long sit)."""
+    best, best_score = 0, -1.0
+    kinds = [TAG[k] for k in TAGS if k != "walk"]
+    onehot = np.stack([tag == k for k in kinds], 1).astype(float)
+    cum = np.concatenate([np.zeros((1, len(kinds))), np.cumsum(onehot, 0)])
+    for s in range(0, len(tag) - frames + 1, 10):
+        score = np.minimum(cum[s + frames] - cum[s], 150).sum()
+        if score > best_score:
+            best, best_score = s, score
+    return best

@@ -40,6 +40,21 @@ class Motion:
     plants: list                # per foot, the footstep plants (frame times)
 
 
+def crop(m: Motion, start: int, frames: int) -> Motion:
+    """Frames [start, start + frames) of a solved motion (plant times shifted to match)."""
+    sl = slice(start, start + frames)
+    c = Controls.zeros(frames)
+    for k, v in m.controls.arrays():
+        c.set(k, v[sl])
+    if m.controls.hand_override is not None:
+        c.hand_override = m.controls.hand_override[sl]
+        c.hand_override_weight = m.controls.hand_override_weight[sl]
+    plants = [[replace(p, land=p.land - start, lift=p.lift - start if p.lift < NEVER else NEVER)
+               for p in side if p.lift >= start and p.land < start + frames] for side in m.plants]
+    return Motion(joints=m.joints[sl], controls=c, foot_state=m.foot_state[sl], contact_xyz=m.contact_xyz[sl],
+                  contact=m.contact[sl], tag=m.tag[sl], plants=plants)
+
+
 class Timeline:
     def __init__(self, body: Body, scene: Scene, start: Stance):
         self.body, self.scene = body, scene
