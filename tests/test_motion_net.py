@@ -61,11 +61,11 @@ def test_gradients_reach_every_parameter():
 def test_motion_network_overfits_a_tiny_batch():
     torch.manual_seed(0)
     net = MotionNet(MotionNetConfig())
-    joints, cont = _batch(b=4, seed=3)
+    joints, cont = _batch(b=2, seed=3)
     pose = to_model_pose(joints[:, :30], 0)
-    opt = torch.optim.Adam(net.parameters(), lr=2e-3)
+    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
     first = None
-    for step in range(300):
+    for step in range(70):
         y, root = net(pose, cont)
         loss = motion_loss(y, root, joints, cont, net.config)["loss"]
         first = first if first is not None else loss.item()

@@ -196,13 +196,16 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
     omega = np.gradient(yaw) * FPS
     on_stairs = np.zeros(n_max, bool)
     for s0, s1, fl, up in route.stairs:
-        on_stairs |= (s >= s0 + 0.25) & (s <= s1 - 0.25)
+        on_stairs |= (s >= s0) & (s <= s1)        # the flight and the steps onto / off it
 
     # Cadence: steps lengthen with speed (and stature); turning in place still needs steps.
     step_len = gait.step_scale * body.height * np.clip(vel / 1.3, 0.05, 2.0) ** 0.55
     cadence = np.maximum(vel / np.maximum(step_len, 1e-3), gait.cadence_min * np.minimum(
         1.0, np.maximum(vel / 0.3, np.abs(omega) / 0.6)))
-    cadence = np.where(on_stairs, gait.stair_cadence, cadence)
+    on_flight = np.zeros(n_max, bool)
+    for s0, s1, fl, up in route.stairs:
+        on_flight |= (s >= s0 + 0.25) & (s <= s1 - 0.25)
+    cadence = np.where(on_flight, gait.stair_cadence, cadence)
     cadence = np.maximum(cadence, gait.cadence_min)
     phase = np.r_[0.0, np.cumsum(cadence[:-1] / FPS)]
 
@@ -313,7 +316,7 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
     up_flag = np.zeros(n)
     for s0, s1, fl, up in route.stairs:
         up_flag[(s[:n] >= s0) & (s[:n] <= s1)] = 1.0 if up else -1.0
-    stair_w = _smooth(np.abs(up_flag) * on_stairs[:n], 8.0)
+    stair_w = _smooth(np.abs(up_flag) * on_flight[:n], 8.0)
     ch = {
         "pitch": np.full(n, gait.pelvis_tilt),
         "roll": np.zeros(n),

@@ -278,7 +278,7 @@ def _platform(b: _Builder, room, max_height) -> bool:
     side = int(rng.integers(0, 4))                 # 0: along y0, 1: along y1, 2: along x0, 3: x1
     along_len = (x1 - x0) if side < 2 else (y1 - y0)
     across_len = (y1 - y0) if side < 2 else (x1 - x0)
-    height = rng.uniform(0.3, max_height)
+    height = rng.uniform(min(0.45, max_height), max_height)
     rise_target = rng.uniform(0.14, 0.19)
     risers = max(2, int(round(height / rise_target)))
     rise = height / risers
@@ -549,7 +549,7 @@ def _furnish(b: _Builder, region, z0, level, area_scale=1.0):
                        p=[0.2, 0.07, 0.06, 0.1, 0.06, 0.15, 0.12, 0.1, 0.14])
     # Every room has something to sit on and something to step onto, more often than not.
     kinds = (["chair"] if rng.random() < 0.85 else []) + (
-        ["step_box"] if rng.random() < 0.7 else []) + list(kinds)
+        ["step_box"] if rng.random() < 0.85 else []) + list(kinds)
     for k in kinds:
         if k in ("chair", "stool", "bench", "sofa", "bed"):
             _seat_item(b, region, z0, level, k)

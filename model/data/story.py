@@ -105,7 +105,7 @@ def _start_at_activity(body, gait, scene, rng, kind):
     return None
 
 
-MAX_ROUTE = 8.0      # metres; longer routes are declined for a nearer target when one exists
+MAX_ROUTE = 6.0      # metres; longer routes are declined for a nearer target when one exists
 
 
 def _walk_to(tl: Timeline, body, gait, scene, rng, level, goal_xy, final_xy, final_yaw, via=None,
@@ -137,7 +137,7 @@ def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng) -> bool:
     level = int(rng.choice(other)) if other and (rng.random() < 0.3 or st.level not in levels) else st.level
     blend = lambda: int(rng.integers(9, 16))            # noqa: E731  0.3-0.5 s
     if kind == "idle":
-        seg, end = idle(body, gait, st, rng, rng.uniform(1.2, 4.0))
+        seg, end = idle(body, gait, st, rng, rng.uniform(1.5, 4.5))
         tl.add(seg, end, blend())
         return True
     if kind == "stairs":
@@ -226,7 +226,11 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
 
     def next_kind():
         if not agenda:
-            agenda.extend(str(k) for k in rng.permutation(["sit", "touch", "step", "stairs", "idle"]))
+            # Stairs twice (a flight is over in a couple of seconds); seats and touches are the
+            # likeliest to be out of reach, so they come up more often, as do step-ups.
+            kinds = ["sit", "touch", "step", "stairs", "stairs", "idle"] + [
+                k for k, p in (("sit", 0.6), ("touch", 0.4), ("step", 0.5)) if rng.random() < p]
+            agenda.extend(str(k) for k in rng.permutation(kinds))
             if rng.random() < 0.3:
                 agenda.insert(int(rng.integers(0, len(agenda) + 1)), "wander")
         return agenda.pop(0)
@@ -251,7 +255,7 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
         tl.state.exit = stance.exit
     failures = 0
     # Act for longer than needed, then keep the stretch richest in activity.
-    while tl.n < int(frames * 1.6):
+    while tl.n < int(frames * 3.0):
         kind = next_kind()
         if _try_activity(tl, kind, body, gait, scene, rng):
             failures = 0
@@ -268,14 +272,14 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
 
 
 def _richest_start(tag: np.ndarray, frames: int) -> int:
-    """Start frame of the `frames`-long stretch with the most non-walking activity (each kind
-    counted up to 5 s, so a stretch with several kinds beats one long sit)."""
+    """Start frame of the `frames`-long stretch with the most non-walking activity; the score is
+    concave in each kind's frame count, so a stretch with several kinds beats one long sit."""
     best, best_score = 0, -1.0
     kinds = [TAG[k] for k in TAGS if k != "walk"]
     onehot = np.stack([tag == k for k in kinds], 1).astype(float)
     cum = np.concatenate([np.zeros((1, len(kinds))), np.cumsum(onehot, 0)])
     for s in range(0, len(tag) - frames + 1, 10):
-        score = np.minimum(cum[s + frames] - cum[s], 150).sum()
+        score = np.sqrt(np.minimum(cum[s + frames] - cum[s], 150)).sum()
         if score > best_score:
             best, best_score = s, score
     return best
