@@ -2,26 +2,53 @@
 
 Importing this package needs no bpy (pytest imports the repository root as a package, outside Blender):
 the classes are imported when Blender calls register().
+
+While enabled, the Python API is also importable as `contact_forecast` (see api.py), so scripts need
+not know the extension's repository module name (bl_ext.<repository>.contact_forecast).
 """
 from __future__ import annotations
 
+import sys
+
 # The extension's own module name (bl_ext.<repository>.contact_forecast): preferences are stored under it.
 from .. import __package__ as ADDON_PACKAGE
+
+API_MODULE = "contact_forecast"
+
+
+def _packages_folder():
+    import bpy
+
+    from .torch_install import packages_dir
+
+    return packages_dir(bpy.utils.extension_path_user(ADDON_PACKAGE, path="", create=False))
 
 
 def register():
     import bpy
 
+    from . import api, status, torch_install
     from .classes import CLASSES
+    from .properties import ContactForecastSceneSettings
 
+    torch_install.activate(_packages_folder())     # a PyTorch installed by Install PyTorch
+    status.refresh()
     for cls in CLASSES:
         bpy.utils.register_class(cls)
+    bpy.types.Scene.contact_forecast = bpy.props.PointerProperty(type=ContactForecastSceneSettings)
+    if sys.modules.get(API_MODULE) in (None, api):
+        sys.modules[API_MODULE] = api
 
 
 def unregister():
     import bpy
 
+    from . import api, torch_install
     from .classes import CLASSES
 
+    if sys.modules.get(API_MODULE) is api:
+        del sys.modules[API_MODULE]
+    del bpy.types.Scene.contact_forecast
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)
+    torch_install.deactivate(_packages_folder())

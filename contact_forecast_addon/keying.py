@@ -8,7 +8,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-SLOTTED = hasattr(bpy.types.Action, "slots")          # 4.4+
+SLOTTED = "slots" in bpy.types.Action.bl_rna.properties     # 4.4+
 GROUP_IN_NEW = bpy.app.version >= (5, 0)               # channelbag.fcurves.new(..., group_name=)
 
 _KEY_RNA = bpy.types.Keyframe.bl_rna.properties
@@ -138,12 +138,12 @@ def _bezier_split(p0, p1, p2, p3, frame):
     return q0, s, r0, r1
 
 
-def cut_after(fc, frame: float) -> None:
-    """Remove the keys after `frame`, leaving the curve up to `frame` exactly as it was.
+def cut_after(fc, frame: float, until: float = float("inf")) -> None:
+    """Remove the keys in (frame, until], leaving the curve up to `frame` exactly as it was.
 
     A key is put at `frame` when a segment crosses it (Bézier segments split in place), and the
-    handles of the keys that shape the remaining segments are frozen, so re-computed automatic
-    handles cannot bend the past. Its outgoing handle is made one third of a frame long.
+    handles of the keys that shape the remaining past are frozen, so re-computed automatic handles
+    cannot bend it. The outgoing handle at `frame` is made one third of a frame long.
     """
     points = fc.keyframe_points
     xs = key_frames(fc)
@@ -151,38 +151,50 @@ def cut_after(fc, frame: float) -> None:
     if not len(after):
         return
     first_after = int(after[0])
+    removed = [int(i) for i in after if xs[i] <= until + 1e-6]
     if first_after == 0:
-        # Nothing before `frame`: the curve was constant at its first key's value up to it.
+        # Nothing before `frame`: the curve held its first key's value up to it.
         value = fc.evaluate(frame)
-        for kp in reversed(list(points)):
-            points.remove(kp, fast=True)
+        for i in reversed(removed):
+            points.remove(points[i], fast=True)
         kp = points.insert(frame, value)
         kp.interpolation = 'BEZIER'
         fc.update()
         return
     prev, nxt = points[first_after - 1], points[first_after]
-    for kp in (prev,) if first_after < 2 else (points[first_after - 2], prev):
-        kp.handle_left_type, kp.handle_right_type = 'FREE', 'FREE'
+    if fc.auto_smoothing != 'NONE':
+        # Continuous-acceleration smoothing ties every automatic handle to every key: freeze them all.
+        for prop in ("handle_left_type", "handle_right_type"):
+            types = np.empty(len(points), np.int32)
+            points.foreach_get(prop, types)
+            types[:first_after] = HANDLE['FREE']
+            points.foreach_set(prop, types)
+    else:
+        # Automatic handles look at their two neighbours: only the last kept key gets a new one.
+        prev.handle_left_type, prev.handle_right_type = 'FREE', 'FREE'
     if xs[first_after - 1] < frame - 1e-6:
         interp = prev.interpolation
+        prev_right = None
         if interp == 'BEZIER':
-            q0, s, r0, r1 = _bezier_split(prev.co, prev.handle_right, nxt.handle_left, nxt.co, frame)
-            prev.handle_right = q0
-            left, right = r0, r1
+            prev_right, s, left, right = _bezier_split(prev.co, prev.handle_right, nxt.handle_left, nxt.co, frame)
         else:
             s = np.array([frame, fc.evaluate(frame) if interp != 'CONSTANT' else prev.co[1]])
             left = right = s
-        for kp in reversed(list(points)[first_after:]):
-            points.remove(kp, fast=True)
-        kp = points.insert(frame, float(s[1]), options={'FAST'})
-        kp.handle_left_type, kp.handle_right_type = 'FREE', 'FREE'
-        kp.handle_left = left
-        kp.handle_right = right
-        kp.interpolation = 'BEZIER' if interp in ('BEZIER', 'LINEAR', 'CONSTANT') else interp
-        last = kp
+        for i in reversed(removed):
+            points.remove(points[i], fast=True)
+        points.insert(frame, float(s[1]), options={'FAST'})
+        # Removing and inserting reallocates the keys: look them up again, and set handles last,
+        # once the keys' neighbours are final.
+        if prev_right is not None:
+            points[first_after - 1].handle_right = prev_right
+        last = points[first_after]
+        last.handle_left_type, last.handle_right_type = 'FREE', 'FREE'
+        last.handle_left = left
+        last.handle_right = right
+        last.interpolation = 'BEZIER' if interp in ('BEZIER', 'LINEAR', 'CONSTANT') else interp
     else:
-        for kp in reversed(list(points)[first_after:]):
-            points.remove(kp, fast=True)
+        for i in reversed(removed):
+            points.remove(points[i], fast=True)
         last = points[first_after - 1]
     _shorten_outgoing_handle(last)
     fc.update()
@@ -198,9 +210,9 @@ def _shorten_outgoing_handle(kp) -> None:
         kp.interpolation = 'BEZIER'
 
 
-def append_keys(fc, frames: np.ndarray, values: np.ndarray, interpolation: str = 'BEZIER',
-                handle: str = 'AUTO_CLAMPED') -> None:
-    """Add keys after the curve's last key in one bulk write: frames [K] increasing, values [K]."""
+def add_keys(fc, frames: np.ndarray, values: np.ndarray, interpolation: str = 'BEZIER',
+             handle: str = 'AUTO_CLAMPED') -> None:
+    """Add keys in one bulk write (frames [K], values [K]) at frames the curve has no key at."""
     points = fc.keyframe_points
     n0, k = len(points), len(frames)
     if k == 0:
@@ -236,4 +248,4 @@ def replace_after(fc, frame: float, frames: np.ndarray, values: np.ndarray, valu
         kp.interpolation = 'BEZIER'
     else:
         cut_after(fc, frame)
-    append_keys(fc, frames, values)
+    add_keys(fc, frames, values)

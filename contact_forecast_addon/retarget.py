@@ -247,7 +247,7 @@ def compose_pose(plan: DrivePlan, last_basis: np.ndarray, rotations: dict[int, n
     frame_of: dict[int, np.ndarray] = {}
     for b in plan.keyed:
         p = int(rig.parents[b])
-        parent_pose = pose[:, p] if p >= 0 else np.eye(4)
+        parent_pose = pose[:, p] if p >= 0 else np.broadcast_to(np.eye(4), (t_count, 4, 4))
         a = parent_pose @ rig.rest_relative(b)                       # [T, 4, 4]
         frame_of[b] = a
         if b in rotations:
@@ -300,14 +300,15 @@ def two_bone_ik(root: np.ndarray, mid: np.ndarray, end: np.ndarray, target: np.n
 
 
 def contact_pins(flags: np.ndarray, points: np.ndarray, ramp: int = 3, split: float = 0.05,
-                 start: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 start: np.ndarray | None = None, near: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
     """Where one foot or hand is pinned, frame by frame: weights [F] in 0..1 and targets [F, 3].
 
     flags [F] (in contact), points [F, 3] (its predicted contact points). Each run of contact frames
     pins to one point (its first contact point), so a planted foot does not slide from one scene
     point to the next; a run whose contact point moves more than `split` starts a new pin. The weight
     ramps in and out over `ramp` frames around each run. `start` [3]: where the limb is at the first
-    frame, so a run that begins there eases in from it instead of jumping.
+    frame, so a run that begins more than `near` away from it eases in instead of jumping.
+    Distances are in the units of `points`.
     """
     f_count = len(flags)
     weights = np.zeros(f_count)
@@ -330,7 +331,7 @@ def contact_pins(flags: np.ndarray, points: np.ndarray, ramp: int = 3, split: fl
             for f in (s - k, e - 1 + k):
                 if 0 <= f < f_count and w > weights[f]:
                     weights[f], targets[f] = w, anchor
-        if s == 0 and start is not None and ramp > 0 and np.linalg.norm(start - anchor) > 0.02:
+        if s == 0 and start is not None and ramp > 0 and np.linalg.norm(start - anchor) > near:
             for k in range(min(ramp, e)):
                 weights[k] = (k + 1) / (ramp + 1)
     return weights, targets

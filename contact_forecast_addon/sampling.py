@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-CHUNK_TRIANGLES = 1 << 20
+CHUNK_TRIANGLES = 1 << 18
 
 
 class SphereSurfaceSampler:

@@ -71,9 +71,12 @@ def test_installed_addon_is_enabled_with_its_classes_registered(blender):
     bpy = blender.bpy
     assert blender.module == "bl_ext.user_default.contact_forecast"
     assert blender.enabled
-    assert registered_classes(blender) == {"ContactForecastPreferences": True,
-                                           "CONTACT_FORECAST_OT_check_environment": True,
-                                           "VIEW3D_PT_contact_forecast": True}
+    assert registered_classes(blender) == {
+        "ContactForecastPreferences": True, "ContactForecastSceneSettings": True,
+        "CONTACT_FORECAST_OT_check_environment": True, "CONTACT_FORECAST_OT_forecast": True,
+        "CONTACT_FORECAST_OT_clear": True, "CONTACT_FORECAST_OT_apply": True,
+        "CONTACT_FORECAST_OT_export_joint_map": True, "CONTACT_FORECAST_OT_install_torch": True,
+        "VIEW3D_PT_contact_forecast": True}
     assert bpy.types.VIEW3D_PT_contact_forecast.bl_category == "Forecast"
     prefs = bpy.context.preferences.addons[blender.module].preferences
     assert type(prefs).__name__ == "ContactForecastPreferences"
@@ -96,27 +99,39 @@ def test_addon_imports_the_model_bundled_in_the_extension(blender):
 class _RecordingLayout:
     """Stands in for a UILayout (none exists headless): records what a draw() puts on screen."""
 
-    def __init__(self):
-        self.lines = []
+    def __init__(self, lines=None):
+        self.lines = [] if lines is None else lines
+        self.enabled = True
 
     def label(self, text="", icon='NONE'):
         self.lines.append(text)
 
+    def prop(self, data, name, **_):
+        self.lines.append(f"prop {name}")
+
     def operator(self, idname, **_):
         self.lines.append(idname)
 
+    def box(self, **_):
+        return _RecordingLayout(self.lines)
 
-def test_panel_and_preferences_draw_version_torch_status_and_skeletons(blender, blender_scene):
+    row = column = box
+
+
+def test_panel_and_preferences_draw_version_torch_status_and_the_forecast_controls(blender, blender_scene):
     bpy = blender.bpy
     version = manifest()["version"]
+    torch_line = blender.submodule("contact_forecast_addon.status").torch_status()
+    assert torch_line.startswith("PyTorch 2.") and torch_line.endswith(": available")
     panel = SimpleNamespace(layout=_RecordingLayout())
     bpy.types.VIEW3D_PT_contact_forecast.draw(panel, bpy.context)
-    assert panel.layout.lines == [f"Version {version}", "PyTorch: available",
-                                  "Skeletons: smplx22, gtaim21", "contact_forecast.check_environment"]
+    assert {"prop armature", "prop joint_map", "contact_forecast.forecast", "contact_forecast.clear",
+            "contact_forecast.apply"} <= set(panel.layout.lines)
 
-    prefs = SimpleNamespace(layout=_RecordingLayout())
+    prefs = SimpleNamespace(layout=_RecordingLayout(), install_source='LOCAL', install_status="")
     type(bpy.context.preferences.addons[blender.module].preferences).draw(prefs, bpy.context)
-    assert prefs.layout.lines == [f"Contact Forecast {version}", "PyTorch: available"]
+    assert prefs.layout.lines[:2] == [f"Contact Forecast {version}", torch_line]
+    assert {"contact_forecast.install_torch", "prop device", "prop motion_weights"} <= set(prefs.layout.lines)
 
 
 def test_disable_unregisters_the_classes_and_enable_registers_them_again(blender):

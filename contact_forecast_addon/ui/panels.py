@@ -4,7 +4,7 @@ from __future__ import annotations
 import bpy
 
 from .. import status
-from ..operators import CONTACT_FORECAST_OT_check_environment
+from ..properties import settings_of
 
 
 class VIEW3D_PT_contact_forecast(bpy.types.Panel):
@@ -15,15 +15,47 @@ class VIEW3D_PT_contact_forecast(bpy.types.Panel):
     bl_category = "Forecast"
 
     def draw(self, context):
+        from .. import api
+
         layout = self.layout
-        layout.label(text=f"Version {status.addon_version()}")
-        layout.label(text=status.torch_status(),
-                     icon='CHECKMARK' if status.torch_available() else 'ERROR')
-        if status.torch_available():
-            try:
-                names = status.known_skeleton_names()
-            except ImportError as ex:
-                layout.label(text=f"Model not loaded: {ex}", icon='ERROR')
-            else:
-                layout.label(text="Skeletons: " + ", ".join(names))
-        layout.operator(CONTACT_FORECAST_OT_check_environment.bl_idname)
+        panel = settings_of(context)
+        if not status.torch_available():
+            layout.label(text=status.torch_status(), icon='ERROR')
+        layout.prop(panel, "armature")
+        layout.prop(panel, "joint_map")
+        if panel.joint_map == 'FILE':
+            layout.prop(panel, "joint_map_file")
+        armature = panel.armature or (context.active_object if context.active_object is not None
+                                      and context.active_object.type == 'ARMATURE' else None)
+        if armature is not None:
+            ok, text = api.describe_joint_map(armature, panel.joint_map_choice())
+            layout.label(text=text, icon='CHECKMARK' if ok else 'ERROR')
+            layout.operator("contact_forecast.export_joint_map")
+        layout.prop(panel, "contact_distance")
+        layout.prop(panel, "frames")
+        layout.prop(panel, "contact_cleanup")
+        layout.prop(panel, "include_collection")
+        layout.prop(panel, "exclude_collection")
+
+        info = api.checkpoint_info(context) if status.torch_available() else None
+        box = layout.box()
+        if info is None:
+            box.label(text="Checkpoint: not loaded (see the add-on's preferences)")
+        else:
+            box.label(text=f"Past {info['past']} · future {info['future']} frames at {info['fps']:g} fps")
+            box.label(text=f"σ {info['sigma']:g} m · radius {info['radius']:g} m · {info['num_points']} points")
+
+        row = layout.row(align=True)
+        row.operator("contact_forecast.forecast")
+        row.operator("contact_forecast.clear")
+        row = layout.row(align=True)
+        row.operator("contact_forecast.apply")
+        row.prop(panel, "key_step")
+
+        if panel.last_summary:
+            box = layout.box()
+            box.label(text=panel.last_summary, icon='ERROR' if panel.last_failed else 'INFO')
+            if panel.last_timings:
+                box.label(text=panel.last_timings)
+            for line in panel.last_warnings.splitlines():
+                box.label(text=line, icon='ERROR')

@@ -60,8 +60,8 @@ def sample_gait(rng: np.random.Generator, body: Body) -> Gait:
                 arm_swing=u(0.12, 0.45), arm_base=u(-0.05, 0.12), arm_abduct=u(0.03, 0.14),
                 elbow=u(0.1, 0.45), lean=u(-0.03, 0.12), pelvis_tilt=u(-0.05, 0.12),
                 head_pitch=u(-0.05, 0.2), bob=u(0.008, 0.025), sway=u(0.01, 0.03), pelvis_rot=u(0.02, 0.09),
-                hip_drop=u(0.0, 0.06), turn_rate=u(2.0, 3.2), accel=u(0.8, 1.5), decel=u(0.9, 1.6),
-                lateral=u(1.0, 2.0), stair_cadence=u(1.5, 2.1), step_to=bool(rng.random() < 0.08))
+                hip_drop=u(0.0, 0.06), turn_rate=u(2.0, 3.2), accel=u(1.0, 1.8), decel=u(1.0, 1.8),
+                lateral=u(1.2, 2.2), stair_cadence=u(1.6, 2.2), step_to=bool(rng.random() < 0.08))
 
 
 @dataclass
@@ -163,7 +163,7 @@ def _snap(body, side, fl: Flight, up: bool, ankle_xy, k_feet, step_to, toe_out):
 
 def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, speed: float,
          final_yaw: float | None, rng: np.random.Generator, tag_walk: int, tag_stairs: int,
-         turn_early: float = 0.3) -> tuple[Segment, Stance]:
+         turn_early: float = 0.6) -> tuple[Segment, Stance]:
     """Walk the route from `state` (standing) to its end, then face final_yaw, and stop.
     `turn_early`: fraction of the final turn made while still moving (backing up to a seat)."""
     stair_speed = min([fl.run * gait.stair_cadence * (0.5 if gait.step_to else 1.0)
@@ -176,7 +176,7 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
     d1 = wrap(final_yaw - (route.heading[-1] if moving else state.yaw)) if final_yaw is not None else 0.0
     t_turn0 = (abs(d0) / gait.turn_rate + 0.3) * FPS if abs(d0) > 0.5 else 0.5 * FPS
     t_turn1 = (abs(d1) / gait.turn_rate + 0.3) * FPS if abs(d1) > 0.5 else 0.5 * FPS
-    t_walk = int(0.45 * t_turn0) if abs(d0) > 0.5 else 0
+    t_walk = int(0.25 * t_turn0) if abs(d0) > 0.5 else 0
     t1_start = max(t_walk + len(s_move) - turn_early * t_turn1, 0.0)
     n_root = int(max(t_walk + len(s_move), t1_start + t_turn1)) + 1
     n_max = n_root + int(4 * FPS)
@@ -283,7 +283,7 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
             last_land = t_land
         if done_root and all(np.linalg.norm(feet[k].toe[:2] - final_toe[k][:2]) < 0.04 for k in range(2)):
             break                     # the pelvis has stopped and both feet are beside each other
-    n = max(n_root, last_land + int(0.35 * FPS))
+    n = max(n_root, last_land + int(0.2 * FPS))
     n = min(n, n_max)
     pelvis_xy = xy[:n]
     yaw = yaw[:n]

@@ -235,7 +235,7 @@ def plan_route(scene: Scene, start_xy, start_level: int, goal_xy, goal_level: in
     `final_xy`: a spot beyond the (free) goal to finish on in a straight line (a seat front);
     `via`: optional waypoints on the start level (wandering)."""
     if cut_max is None:
-        cut_max = float(rng.uniform(0.4, 1.4))
+        cut_max = float(rng.uniform(0.6, 1.6))
     # Levels form a star around the ground level (every platform has one flight to level 0).
     chain = []
     if start_level != goal_level:
@@ -276,7 +276,7 @@ def plan_route(scene: Scene, start_xy, start_level: int, goal_xy, goal_level: in
             pts = np.concatenate([np.array(head[:-1]).reshape(-1, 2)] + mid + [np.array(tail_pts[1:]).reshape(-1, 2)])
             seg = resample(pts)
             # Soften the corners where straight lead-ins meet the searched path.
-            sm = _gauss(seg, 5.0)
+            sm = _gauss(seg, 8.0)
             sm[0], sm[-1] = seg[0], seg[-1]
             seg = resample(sm) if len(seg) > 3 else seg
         s0 = DS * (sum(len(p) for p in pieces) - len(pieces)) if pieces else 0.0

@@ -19,6 +19,7 @@ FLOOR, CEILING, WALL, PLATFORM, STEP, FURNITURE, STEP_BOX, CLUTTER = range(8)
 KIND_NAMES = ("floor", "ceiling", "wall", "platform", "step", "furniture", "step_box", "clutter")
 WALKABLE = (FLOOR, PLATFORM, STEP, STEP_BOX)
 
+_DEBUG = False
 GRID = 0.05                 # occupancy / height-field cell (m)
 BODY_RADIUS = 0.30          # how far the pelvis path keeps from obstacles (arms swing at ~0.25)
 LANDING = 0.45              # stair landing points: this far off the first/last riser
@@ -283,6 +284,12 @@ def _platform(b: _Builder, room, max_height) -> bool:
     risers = max(2, int(round(height / rise_target)))
     rise = height / risers
     run = rng.uniform(0.26, 0.34)
+    # Lower the platform (fewer risers) when the room is too shallow for the flight.
+    fit = int(np.floor((across_len - 1.15 - 1.6) / run)) + 1
+    if fit < risers:
+        if fit < 2:
+            return False
+        risers, height = fit, fit * rise
     flight_len = (risers - 1) * run
     depth_max = min(3.2, across_len - flight_len - 1.6)
     if depth_max < 1.15:
@@ -516,7 +523,7 @@ def _step_box(b: _Builder, region, z0, level):
     rng = b.rng
     size = rng.uniform(0.6, 1.0, 2)
     h = rng.uniform(0.12, 0.35)
-    c = _place(b, region, size, z0, z0 + 2.0, 0.5)
+    c = _place(b, region, size, z0, z0 + 2.0, 0.45)
     if c is None:
         return
     i = b.add((c[0] - size[0] / 2, c[1] - size[1] / 2, z0), (c[0] + size[0] / 2, c[1] + size[1] / 2, z0 + h),
@@ -548,7 +555,8 @@ def _furnish(b: _Builder, region, z0, level, area_scale=1.0):
                         "clutter"], size=n,
                        p=[0.2, 0.07, 0.06, 0.1, 0.06, 0.15, 0.12, 0.1, 0.14])
     # Every room has something to sit on and something to step onto, more often than not.
-    kinds = (["chair"] if rng.random() < 0.85 else []) + (
+    seats = ["chair"] * (1 + rng.poisson(area / 12.0)) + (["sofa"] if rng.random() < 0.3 else [])
+    kinds = seats + (
         ["step_box"] if rng.random() < 0.85 else []) + list(kinds)
     for k in kinds:
         if k in ("chair", "stool", "bench", "sofa", "bed"):
@@ -640,24 +648,31 @@ def _component(coarse: np.ndarray, seeds) -> np.ndarray:
 
 
 def generate_scene(rng: np.random.Generator, scene_id: str = "scene") -> Scene:
-    """A random furnished building; retried until it has at least one usable affordance of each
-    kind it was meant to have."""
-    for _ in range(20):
+    """A random furnished building, laid out again until it has something reachable to sit on,
+    to step onto and to touch, and (all but a few) a usable stair flight."""
+    fallback = None
+    for attempt in range(30):
         scene = _try_scene(rng, scene_id)
-        if scene is not None:
+        if scene is None:
+            continue
+        if scene.flights or attempt >= 12:
             return scene
-    raise RuntimeError("could not lay out a usable scene in 20 tries")   # never seen in practice
+        fallback = fallback or scene
+    if fallback is not None:
+        return fallback
+    raise RuntimeError("could not lay out a usable scene in 30 tries")   # never seen in practice
 
 
 def _try_scene(rng, scene_id):
-    w, d = rng.uniform(3.5, 12.0), rng.uniform(3.0, 10.0)
+    # Sizes skewed small (most homes and offices are): the full range still comes up.
+    w, d = 3.5 + 8.5 * rng.random() ** 1.5, 3.0 + 7.0 * rng.random() ** 1.5
     ceiling = rng.uniform(2.5, 3.4)
     b = _Builder(rng, w, d, ceiling)
     rooms = _walls(b)
     # Levels: most scenes have a platform (some two) with stairs, headroom kept above it.
     max_h = min(1.3, ceiling - 2.15)
     n_platforms = 0
-    if max_h > 0.35 and rng.random() < 0.9:
+    if max_h > 0.35 and rng.random() < 0.95:
         order = rng.permutation(len(rooms))
         want = 2 if rng.random() < 0.3 else 1
         for r in list(order) * 2:
@@ -698,6 +713,8 @@ def _try_scene(rng, scene_id):
     for fl in b.flights:
         lo_c = scene.coarse_index(fl.landing(False))
         hi_c = scene.coarse_index(fl.landing(True))
+        if _DEBUG:
+            print("flight", comps[fl.lower][lo_c], scene.levels[fl.lower].coarse[lo_c], scene.levels[fl.upper].coarse[hi_c])
         if comps[fl.lower][lo_c] and scene.levels[fl.upper].coarse[hi_c]:
             comps[fl.upper] = _component(scene.levels[fl.upper].coarse, [hi_c])
             usable_flights.append(fl)
@@ -727,7 +744,7 @@ def _try_scene(rng, scene_id):
     scene.touches = touches
     scene.seats = [s for s in b.seats if reachable(s.level, s.front + _dir(s.yaw) * 0.8)]
     scene.steps = [s for s in b.steps if reachable(s.level, s.edge + s.normal * 0.8)]
-    if not scene.touches or not (scene.seats or scene.steps):
+    if not (scene.touches and scene.seats and scene.steps):
         return None
     return scene
 

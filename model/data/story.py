@@ -6,6 +6,8 @@ takes the stairs. Each walk has its own speed (0.5-1.8 m/s) and curve style.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from .behaviours import (direction, idle, plan_sit, plan_step, plan_touch, sit, step_up, touch,
@@ -67,26 +69,47 @@ def _stance_at(body, gait, scene, level, xy, yaw) -> Stance:
     return Stance(pelvis=np.r_[xy, z + body.pelvis_height], yaw=float(yaw), level=level, feet=feet)
 
 
-def _start_at_activity(body, gait, scene, rng, kind):
-    """(Stance, perform) standing ready at a random affordance of this kind, or None."""
+def _places(scene: Scene, kind: str) -> np.ndarray:
+    """[n, 2] where the affordances of a kind are (stairs: both landings of every flight)."""
+    pts = {"sit": [s.front for s in scene.seats], "touch": [t.point[:2] for t in scene.touches],
+           "step": [s.edge for s in scene.steps],
+           "stairs": [f.landing(u) for f in scene.flights for u in (False, True)]}.get(kind, [])
+    return np.array(pts).reshape(-1, 2)
+
+
+def _order_near(rng, here: np.ndarray, there: np.ndarray) -> np.ndarray:
+    """Indices of `here` [n, 2], those with something of `there` [m, 2] close by first (with
+    some randomness); random order when `there` is empty."""
+    if len(there) == 0 or len(here) == 0:
+        return rng.permutation(len(here))
+    d = np.linalg.norm(here[:, None] - there[None], axis=-1).min(1)
+    return np.argsort(d + rng.uniform(0, 1.0, len(d)))
+
+
+def _start_at_activity(body, gait, scene, rng, kind, next_kind=None):
+    """(Stance, perform) standing ready at an affordance of this kind, or None. One near an
+    affordance of `next_kind` is preferred, so the walk to the next activity is short."""
+    near = _places(scene, next_kind) if next_kind else np.zeros((0, 2))
     if kind == "sit":
-        for i in rng.permutation(len(scene.seats))[:4]:
+        for i in _order_near(rng, _places(scene, "sit"), near)[:4]:
             plan = plan_sit(body, gait, scene, scene.seats[i], rng)
             if plan is not None and scene.is_free(plan.seat.level, plan.stand_xy + direction(plan.seat.yaw) * 0.7):
                 st = _stance_at(body, gait, scene, plan.seat.level, plan.stand_xy, plan.seat.yaw)
                 st.exit = plan.stand_xy + direction(plan.seat.yaw) * 0.7
-                return st, lambda tl: [sit(body, gait, tl.state, plan, rng)]
+                return st, lambda tl: [sit(body, gait, tl.state, plan, rng)] + (
+                    [sit(body, gait, replace(tl.state, pelvis=st.pelvis.copy()), plan, rng)] if rng.random() < 0.45 else [])
     elif kind == "touch":
-        for i in rng.permutation(len(scene.touches))[:5]:
+        for i in _order_near(rng, _places(scene, "touch"), near)[:5]:
             plan = plan_touch(body, gait, scene, scene.touches[i], rng)
             if plan is not None:
                 st = _stance_at(body, gait, scene, plan.spot.level, plan.stand_xy, plan.yaw)
                 st.exit = plan.stand_xy + plan.spot.side * 0.5
-                return st, lambda tl: [touch(body, gait, tl.state, plan, rng)]
+                return st, lambda tl: [touch(body, gait, tl.state, plan, rng)] + (
+                    [touch(body, gait, replace(tl.state, pelvis=st.pelvis.copy()), plan, rng)] if rng.random() < 0.45 else [])
     elif kind == "stairs" and scene.flights:
         # A little way before either end of a flight, facing roughly towards it.
-        fl = scene.flights[int(rng.integers(0, len(scene.flights)))]
-        up = rng.random() < 0.5
+        k = int(_order_near(rng, _places(scene, "stairs"), near)[0])
+        fl, up = scene.flights[k // 2], k % 2 == 1       # landing k is where the climb should end
         level = fl.lower if up else fl.upper
         travel = fl.axis if up else -fl.axis
         for _ in range(6):
@@ -96,7 +119,7 @@ def _start_at_activity(body, gait, scene, rng, kind):
                 yaw = float(np.arctan2(travel[1], travel[0]) + rng.uniform(-1.5, 1.5))
                 return _stance_at(body, gait, scene, level, xy, yaw), lambda tl: []
     elif kind == "step":
-        for i in rng.permutation(len(scene.steps))[:4]:
+        for i in _order_near(rng, _places(scene, "step"), near)[:4]:
             plan = plan_step(body, gait, scene.steps[i], rng)
             if plan is not None and scene.is_free(plan.step.level, plan.stand_xy + plan.step.normal * 0.55):
                 st = _stance_at(body, gait, scene, plan.step.level, plan.stand_xy, plan.yaw)
@@ -109,13 +132,13 @@ MAX_ROUTE = 6.0      # metres; longer routes are declined for a nearer target wh
 
 
 def _walk_to(tl: Timeline, body, gait, scene, rng, level, goal_xy, final_xy, final_yaw, via=None,
-             turn_early=0.3, max_length=MAX_ROUTE) -> bool:
+             turn_early=0.6, max_length=MAX_ROUTE) -> bool:
     st = tl.state
     route = plan_route(scene, st.pelvis[:2], st.level, goal_xy, level, rng, via=via, exit_xy=st.exit,
                        final_xy=final_xy)
     if route is None or route.length > max_length:
         return False
-    speed = 0.5 + 1.3 * float(rng.random()) ** 0.75      # 0.5-1.8 m/s, mean ~1.24
+    speed = 0.5 + 1.3 * float(rng.random()) ** 0.5       # 0.5-1.8 m/s, mean ~1.37 (preferred ~1.3)
     seg, end = walk_segment(body, gait, scene, st, route, speed, final_yaw, rng, turn_early)
     end.level = level
     end.exit = goal_xy if final_xy is not None else None
@@ -123,7 +146,10 @@ def _walk_to(tl: Timeline, body, gait, scene, rng, level, goal_xy, final_xy, fin
     return True
 
 
-def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng) -> bool:
+def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng, reach: float = MAX_ROUTE,
+                  repeat: float = 0.15) -> bool:
+    """Walk to and do one activity of this kind (again, with probability `repeat`); False when
+    none is reachable within `reach` metres of route (nothing is added then)."""
     st = tl.state
     offered = {"sit": scene.seats, "touch": scene.touches, "step": scene.steps}.get(kind)
     levels = list(range(len(scene.levels)))
@@ -150,14 +176,16 @@ def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng) -> bool:
         target_level = fl.upper if up else fl.lower
         travel = fl.axis if up else -fl.axis
         far = fl.landing(up)
-        for _ in range(6):
-            ang = rng.uniform(-1.2, 1.2)
-            c, s_ = np.cos(ang), np.sin(ang)
-            d = np.array((c * travel[0] - s_ * travel[1], s_ * travel[0] + c * travel[1]))
-            goal = far + d * rng.uniform(0.4, 1.8)
-            if scene.is_free(target_level, goal):
-                return _walk_to(tl, body, gait, scene, rng, target_level, goal, None, None, max_length=12.0)
-        return False
+        # A free spot past the far end, ahead of the flight rather than behind it.
+        cells = (np.argwhere(scene.levels[target_level].free) + 0.5) * 0.05
+        rel = cells - far
+        dist = np.linalg.norm(rel, axis=1)
+        ok = (dist > 0.4) & (dist < 2.2) & (rel @ travel > 0.2 * dist)
+        if not ok.any():
+            return False
+        goal = cells[rng.choice(np.nonzero(ok)[0])]
+        return _walk_to(tl, body, gait, scene, rng, target_level, goal, None, None,
+                        max_length=max(reach, 12.0))
     if kind == "wander":
         goal = _random_free(scene, level, rng)
         if goal is None or (level == st.level and not 1.2 < np.linalg.norm(goal - st.pelvis[:2]) < 5.0):
@@ -166,7 +194,8 @@ def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng) -> bool:
         if rng.random() < 0.3:
             v = _random_free(scene, st.level, rng)
             via = [v] if v is not None else None
-        return _walk_to(tl, body, gait, scene, rng, level, goal, None, None, via=via, max_length=12.0)
+        return _walk_to(tl, body, gait, scene, rng, level, goal, None, None, via=via,
+                        max_length=max(reach, 12.0))
     if kind == "sit":
         seats = [s for s in scene.seats if s.level == level]
         for i in _nearby_first(rng, st.pelvis[:2], [s.front for s in seats], 4):
@@ -178,9 +207,10 @@ def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng) -> bool:
                 continue
             # Turn while still walking in: the last steps back up to the seat, knees away from it.
             if _walk_to(tl, body, gait, scene, rng, level, approach, plan.stand_xy, plan.seat.yaw,
-                        turn_early=0.9):
-                seg, end = sit(body, gait, tl.state, plan, rng)
-                tl.add(seg, end, blend())
+                        turn_early=0.9, max_length=max(reach, 9.0)):
+                for _ in range(1 + (rng.random() < repeat)):     # sometimes sit down again
+                    seg, end = sit(body, gait, tl.state, plan, rng)
+                    tl.add(seg, end, blend())
                 return True
         return False
     if kind == "touch":
@@ -190,9 +220,10 @@ def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng) -> bool:
             if plan is None:
                 continue
             approach = plan.stand_xy + plan.spot.side * 0.5
-            if _walk_to(tl, body, gait, scene, rng, level, approach, plan.stand_xy, plan.yaw):
-                seg, end = touch(body, gait, tl.state, plan, rng)
-                tl.add(seg, end, blend())
+            if _walk_to(tl, body, gait, scene, rng, level, approach, plan.stand_xy, plan.yaw, max_length=reach):
+                for _ in range(1 + (rng.random() < repeat)):     # sometimes touch again
+                    seg, end = touch(body, gait, tl.state, plan, rng)
+                    tl.add(seg, end, blend())
                 if rng.random() < 0.3:
                     seg, end = idle(body, gait, tl.state, rng, rng.uniform(0.8, 2.5))
                     tl.add(seg, end, blend())
@@ -207,22 +238,53 @@ def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng) -> bool:
             approach = plan.stand_xy + plan.step.normal * 0.55
             if not scene.is_free(level, approach):
                 continue
-            if _walk_to(tl, body, gait, scene, rng, level, approach, plan.stand_xy, plan.yaw):
+            if _walk_to(tl, body, gait, scene, rng, level, approach, plan.stand_xy, plan.yaw, max_length=reach):
                 for seg, end in step_up(body, gait, scene, tl.state, plan, rng):
                     tl.add(seg, end, blend())
+                if not plan.turn and rng.random() < repeat:       # back where it started: again
+                    for seg, end in step_up(body, gait, scene, tl.state, plan, rng):
+                        tl.add(seg, end, blend())
                 tl.state.exit = approach
                 return True
         return False
     raise ValueError(kind)
 
 
-def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: int) -> Motion:
+FEATURES = ("sit", "touch", "step", "stairs", "idle")
+
+
+def features_for(index: int) -> tuple[str, ...]:
+    """The featured activities of sequence `index` of a data set: three of the five, every
+    combination in turn, so each behaviour is featured in 3 of every 5 sequences."""
+    combos = [c for c in _COMBOS]
+    return combos[index % len(combos)]
+
+
+# All 10 ways to pick three of the five, each kind in 6 of them; step-ups and stairs (the
+# hardest to fit in) lead most often.
+_COMBOS = (("step", "sit", "touch"), ("stairs", "idle", "sit"), ("step", "touch", "stairs"),
+           ("sit", "idle", "touch"), ("stairs", "step", "idle"), ("touch", "stairs", "sit"),
+           ("step", "idle", "stairs"), ("idle", "touch", "step"), ("stairs", "sit", "step"),
+           ("sit", "touch", "idle"))
+
+
+def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: int,
+        features: tuple = ()) -> Motion:
     """A motion of exactly `frames` frames (30 fps) of one character in the scene.
 
     The character works through an agenda, a random order of the activity kinds (a kind the
-    scene cannot offer right now is retried later), so every kind is equally likely to come up
-    early in a sequence; most sequences open already at the first activity's spot."""
-    agenda = []
+    scene cannot offer right now is retried later); `features` (of FEATURES) go first, so a
+    data set that cycles through them covers every behaviour (see `features_for`). Most
+    sequences open already at the first activity's spot."""
+    offers = {"sit": bool(scene.seats), "touch": bool(scene.touches), "step": bool(scene.steps),
+              "stairs": bool(scene.flights), "idle": True}
+    chosen = []
+    for f in features:                                      # else the next one this scene offers
+        i = FEATURES.index(f)
+        f = next(g for g in FEATURES[i:] + FEATURES[:i] if offers[g] and g not in chosen)
+        chosen.append(f)
+    agenda = list(chosen)
+    feature = chosen[0] if chosen else None
 
     def next_kind():
         if not agenda:
@@ -238,7 +300,7 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
     start = None
     first = next_kind()
     if first != "idle" and first != "wander":
-        start = _start_at_activity(body, gait, scene, rng, first)
+        start = _start_at_activity(body, gait, scene, rng, first, agenda[0] if agenda else None)
         if start is not None and first == "stairs":
             agenda.insert(0, "stairs")             # standing near the flight; now take it
     if start is None:
@@ -257,7 +319,9 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
     # Act for longer than needed, then keep the stretch richest in activity.
     while tl.n < int(frames * 3.0):
         kind = next_kind()
-        if _try_activity(tl, kind, body, gait, scene, rng):
+        featured = kind in chosen
+        if _try_activity(tl, kind, body, gait, scene, rng, 9.0 if featured else MAX_ROUTE,
+                         0.45 if featured else 0.15):
             failures = 0
             continue
         failures += 1
@@ -268,18 +332,27 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
             tl.add(seg, end)
             failures = 0
     motion = tl.finish()
-    return crop(motion, _richest_start(motion.tag, frames), frames)
+    tags = {"sit": "sit", "touch": "touch", "step": "step_up", "stairs": "stairs", "idle": "idle"}
+    return crop(motion, _richest_start(motion.tag, frames, [tags[f] for f in chosen]), frames)
 
 
-def _richest_start(tag: np.ndarray, frames: int) -> int:
-    """Start frame of the `frames`-long stretch with the most non-walking activity; the score is
-    concave in each kind's frame count, so a stretch with several kinds beats one long sit."""
-    best, best_score = 0, -1.0
-    kinds = [TAG[k] for k in TAGS if k != "walk"]
-    onehot = np.stack([tag == k for k in kinds], 1).astype(float)
-    cum = np.concatenate([np.zeros((1, len(kinds))), np.cumsum(onehot, 0)])
-    for s in range(0, len(tag) - frames + 1, 10):
-        score = np.sqrt(np.minimum(cum[s + frames] - cum[s], 150)).sum()
-        if score > best_score:
-            best, best_score = s, score
-    return best
+def _richest_start(tag: np.ndarray, frames: int, featured=()) -> int:
+    """Start frame of the `frames`-long stretch to keep: one holding (some of) every featured
+    kind that happened, if there is one, and among those the one with the most activity; the
+    score is concave in each kind's frame count, so several kinds beat one long sit."""
+    names = [k for k in TAGS if k != "walk"]
+    onehot = np.stack([tag == TAG[k] for k in names], 1).astype(float)
+    cum = np.concatenate([np.zeros((1, len(names))), np.cumsum(onehot, 0)])
+    starts = np.arange(0, len(tag) - frames + 1, 10)
+    counts = cum[starts + frames] - cum[starts]                       # [S, kinds]
+    score = np.sqrt(np.minimum(counts, 150)).sum(1)
+    for f in featured:                      # featured kinds: the more of them the better
+        score = score + np.minimum(counts[:, names.index(f)], 240) / 20.0
+    for k in range(len(featured), 0, -1):
+        need = [names.index(f) for f in featured[:k]]
+        ok = np.all(counts[:, need] >= np.minimum(30, onehot[:, need].sum(0)), 1) & np.all(
+            onehot[:, need].sum(0) > 0)
+        if ok.any():
+            score = np.where(ok, score, -1.0)
+            break
+    return int(starts[int(np.argmax(score))])

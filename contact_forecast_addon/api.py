@@ -1,0 +1,566 @@
+"""The Python API the operators wrap: forecast a rig's next seconds and key them, Clear, Apply.
+
+Reachable from scripts without knowing the extension's repository module name::
+
+    import contact_forecast                      # registered by the add-on while it is enabled
+    result = contact_forecast.forecast(bpy.context, bpy.data.objects["Rig"],
+                                       settings=contact_forecast.ForecastSettings(frames=30))
+    print(result.timings, result.warnings)
+
+Every bad input raises ForecastError before anything in the file is changed.
+"""
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from . import joint_maps, keying, ownership, retarget, rig_read, rotations, scene_sampling, status
+from .errors import ForecastError
+
+__all__ = ["ForecastSettings", "ForecastResult", "ForecastError", "forecast", "key_prediction",
+           "clear", "apply", "has_forecast", "resolve_joint_map", "describe_joint_map", "load_forecaster",
+           "checkpoint_info"]
+
+AUTO = "AUTO"
+
+
+@dataclass
+class ForecastSettings:
+    """Everything a forecast can be told; the defaults are the panel's defaults."""
+    joint_map: str = AUTO               # "AUTO", a preset id (joint_maps.presets()), or a JSON file path
+    contact_distance: float = 0.0       # metres: a joint this close to a scene point is in contact; 0 = the checkpoint's
+    frames: int = 0                     # forecast frames to key (model frames, 30 fps); 0 = all of them
+    contact_cleanup: bool = True        # pin feet and hands flagged in contact to their contact points
+    blend_frames: int = 8               # model frames over which the forecast eases out of the last pose
+    device: str = ""                    # "auto", "cpu", "cuda", "mps"; "" = the preferences' choice
+    contact_weights: str = ""           # checkpoint files; "" = the preferences' files, else the shipped ones
+    motion_weights: str = ""
+    include_collection: str = ""        # sample only this collection's objects (name; "" = the whole scene)
+    exclude_collection: str = ""        # never sample this collection's objects
+    seed: int = 0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class ForecastResult:
+    """One forecast on one rig. Positions are world space in scene units (metres / unit scale)."""
+    armature: str
+    action: str                     # the forecast action now shown on the rig
+    frame: int                      # the last observed frame; keys start after it
+    frames: np.ndarray              # [K] scene frames keyed
+    joints: np.ndarray              # [K, J, 3] the joints the rig was keyed to (eased out of the past)
+    network_joints: np.ndarray      # [T, J, 3] the network's joints at its own 30 fps
+    contact_points: np.ndarray      # [T, J, 4] x, y, z, flag (1 = in contact)
+    contact_maps: np.ndarray        # [T, J, N]
+    scene_points: np.ndarray        # [N, 3]
+    past_joints: np.ndarray         # [P, J, 3] the past window read from the rig (30 fps)
+    joint_map: str
+    timings: dict = field(default_factory=dict)     # seconds per step
+    warnings: list = field(default_factory=list)
+
+    @property
+    def contacts_found(self) -> int:
+        """Forecast frames × joints flagged in contact."""
+        return int(np.sum(self.contact_points[..., 3] > 0.5))
+
+
+# -- inputs -------------------------------------------------------------------------------------------------
+
+def _armature(context, armature):
+    import bpy
+
+    if isinstance(armature, str):
+        obj = bpy.data.objects.get(armature)
+        if obj is None:
+            raise ForecastError(f"There is no object named {armature!r}: choose an armature")
+    else:
+        obj = armature
+    if obj is None:
+        raise ForecastError("No armature chosen: select the character's armature (or set it in the Forecast panel)")
+    if obj.type != 'ARMATURE':
+        raise ForecastError(f"{obj.name!r} is a {obj.type.lower()} object, not an armature: choose the "
+                            f"character's armature")
+    if obj.library is not None:
+        raise ForecastError(f"Armature {obj.name!r} is linked from {obj.library.filepath}: make a library "
+                            f"override of it first, so its animation can be edited")
+    if obj.mode == 'EDIT':
+        raise ForecastError(f"Armature {obj.name!r} is in Edit Mode: switch to Object or Pose Mode")
+    if not len(obj.data.bones):
+        raise ForecastError(f"Armature {obj.name!r} has no bones")
+    return obj
+
+
+def _collection(name: str, what: str):
+    import bpy
+
+    if not name:
+        return None
+    coll = bpy.data.collections.get(name)
+    if coll is None:
+        raise ForecastError(f"There is no collection named {name!r} (the {what} collection): choose another")
+    return coll
+
+
+def _preferences(context):
+    from . import ADDON_PACKAGE
+
+    addon = context.preferences.addons.get(ADDON_PACKAGE)
+    return None if addon is None else addon.preferences
+
+
+def resolve_joint_map(obj, choice: str = AUTO, rig=None) -> joint_maps.ResolvedJointMap:
+    """The joint map of `obj` for a choice ("AUTO", a preset id or a JSON path), checked on its rest pose."""
+    rig = rig if rig is not None else rig_read.rig_arrays(obj)
+    desc = rig_read.rig_description(rig)
+    name = repr(obj.name)
+    if not choice or choice == AUTO:
+        spec, found = joint_maps.detect_joint_map(desc)
+        if len(found) < 10:
+            raise ForecastError(
+                f"Armature {name}: its bone names match no joint map preset (best: {spec.name}, "
+                f"{len(found)} of 22 joints). Choose a joint map file (JSON) that names its bones; "
+                f"the presets are {', '.join(s.name for s in joint_maps.presets())}")
+    elif choice == "FILE":
+        raise ForecastError("Choose the joint map file (JSON) in the Forecast panel, or another joint map")
+    elif choice.lower().endswith(".json") or os.sep in choice or "/" in choice:
+        import bpy
+
+        spec = joint_maps.read_joint_map_file(bpy.path.abspath(choice))
+    else:
+        spec = joint_maps.preset(choice)
+    if spec.rigify:
+        raise ForecastError(
+            f"Armature {name} is a Rigify generated rig: its deform bones follow its controls through "
+            f"constraints, and keying it through its FK controls is not supported yet. Forecast on a "
+            f"rig without constraints (e.g. its metarig, or a baked deform-bone copy)")
+    resolved = joint_maps.resolve_joint_map(spec, desc, f"armature {name}")
+    resolved.warnings.extend(joint_maps.validate_rest_pose(resolved, desc, f"armature {name}"))
+    return resolved
+
+
+_MAP_DESCRIPTIONS: dict = {}
+
+
+def describe_joint_map(obj, choice: str = AUTO) -> tuple[bool, str]:
+    """(usable, one line) about the joint map `choice` gives `obj`, for the panel (cached per rig)."""
+    if obj is None or obj.type != 'ARMATURE':
+        return False, "Choose an armature"
+    key = (obj.name, hash(tuple(b.name for b in obj.data.bones)), choice)
+    if key not in _MAP_DESCRIPTIONS:
+        try:
+            m = resolve_joint_map(obj, choice)
+        except ForecastError as e:
+            _MAP_DESCRIPTIONS[key] = (False, str(e))
+        else:
+            extra = f", {len(m.interpolated)} interpolated" if m.interpolated else ""
+            _MAP_DESCRIPTIONS[key] = (True, f"{m.spec.name}: {len(m.bones)} joints mapped{extra}")
+        if len(_MAP_DESCRIPTIONS) > 64:
+            _MAP_DESCRIPTIONS.pop(next(iter(_MAP_DESCRIPTIONS)))
+    return _MAP_DESCRIPTIONS[key]
+
+
+# -- the model -------------------------------------------------------------------------------------------------
+
+_FORECASTERS: dict = {}
+_FAILURES: dict = {}
+
+
+def _weights_paths(context, settings: ForecastSettings) -> tuple[str | None, str | None, str]:
+    import bpy
+
+    prefs = _preferences(context)
+    contact = settings.contact_weights or (prefs.contact_weights if prefs else "")
+    motion = settings.motion_weights or (prefs.motion_weights if prefs else "")
+    device = settings.device or (prefs.device.lower() if prefs else "auto")
+    contact = bpy.path.abspath(contact) if contact else None
+    motion = bpy.path.abspath(motion) if motion else None
+    return contact, motion, device
+
+
+def load_forecaster(context, settings: ForecastSettings | None = None):
+    """The two-stage Forecaster the settings name (cached while its files are unchanged)."""
+    settings = settings or ForecastSettings()
+    if not status.torch_available():
+        raise ForecastError(status.torch_missing_message())
+    problem = status.torch_version_problem()
+    if problem:
+        raise ForecastError(problem)
+    contact, motion, device = _weights_paths(context, settings)
+
+    def stamp(path):
+        try:
+            st = os.stat(path)
+            return (path, st.st_mtime_ns, st.st_size)
+        except (OSError, TypeError):
+            return (path, None, None)
+
+    key = (stamp(contact), stamp(motion), device, settings.seed)
+    if key in _FORECASTERS:
+        return _FORECASTERS[key]
+    if key in _FAILURES:                    # the panel asks on every redraw: do not re-read a bad file
+        raise ForecastError(_FAILURES[key])
+    try:
+        forecaster = _load_forecaster(contact, motion, device, settings.seed)
+    except ForecastError as e:
+        _FAILURES.clear()
+        _FAILURES[key] = str(e)
+        raise
+    _FORECASTERS.clear()            # one model in memory at a time
+    _FORECASTERS[key] = forecaster
+    return forecaster
+
+
+def _load_forecaster(contact, motion, device, seed):
+    from ..model.checkpoint import CheckpointError
+    from ..model.forecaster import DEFAULT_MOTION_WEIGHTS, Forecaster
+
+    if motion is None and not DEFAULT_MOTION_WEIGHTS.exists():
+        raise ForecastError(
+            "This build of Contact Forecast has no trained weights yet (model/weights/motion_lite.safetensors "
+            "is missing): choose Motion and Contact weights files in Preferences › Add-ons › Contact Forecast")
+    try:
+        return Forecaster.from_files(contact, motion, device=device, seed=seed, skeleton="smplx22")
+    except CheckpointError as e:
+        raise ForecastError(f"The forecast weights cannot be used: {e}. Choose other weights files in "
+                            f"Preferences › Add-ons › Contact Forecast") from None
+    except ValueError as e:
+        raise ForecastError(f"{e}: choose another device in Preferences › Add-ons › Contact Forecast") from None
+
+
+def checkpoint_info(context, settings: ForecastSettings | None = None) -> dict | None:
+    """P, T, fps, σ, radius, N and the contact distance of the motion checkpoint the settings name
+    (None when torch or the file is missing); for the panel."""
+    if not status.torch_available():
+        return None
+    try:
+        forecaster = load_forecaster(context, settings)
+    except ForecastError:
+        return None
+    m = forecaster.meta
+    return {"past": m.past, "future": m.future, "fps": m.fps, "sigma": m.sigma, "radius": m.radius,
+            "num_points": m.num_points, "contact_distance": m.contact_distance}
+
+
+# -- forecast -----------------------------------------------------------------------------------------------------
+
+@dataclass
+class _Prepared:
+    obj: object
+    rig: retarget.RigArrays
+    jmap: joint_maps.ResolvedJointMap
+    plan: retarget.DrivePlan
+    frame: int
+    scene_fps: float
+    count: int
+    warnings: list
+    timings: dict
+
+
+def _prepare(context, armature, frame, settings: ForecastSettings, frames: int, model_fps: float) -> _Prepared:
+    obj = _armature(context, armature)
+    t0 = time.perf_counter()
+    rig = rig_read.rig_arrays(obj)
+    jmap = resolve_joint_map(obj, settings.joint_map, rig)
+    plan = retarget.build_drive_plan(jmap, rig, f"armature {obj.name!r}")
+    rig_read.check_bones_can_be_keyed(obj, rig, plan.keyed, jmap)
+    scene = context.scene
+    fps = rig_read.scene_fps(scene)
+    frame = scene.frame_current if frame is None else int(frame)
+    count = retarget.forecast_frame_count(frames, fps, model_fps)
+    return _Prepared(obj, rig, jmap, plan, frame, fps, count, list(jmap.warnings),
+                     {"joint_map": time.perf_counter() - t0})
+
+
+def _read_past(context, prep: _Prepared, past: int, model_fps: float):
+    t0 = time.perf_counter()
+    window = rig_read.read_past(context, prep.obj, prep.jmap, prep.frame, past, model_fps, prep.count,
+                                check_bones=prep.plan.keyed)
+    prep.timings["read_past"] = time.perf_counter() - t0
+    if window.padded >= past - 1:
+        raise ForecastError(
+            f"Frame {prep.frame} is at the start of the scene (frame {context.scene.frame_start}), so there is "
+            f"no past motion to forecast from: go to a later frame")
+    if window.padded:
+        prep.warnings.append(
+            f"the past window reaches {window.padded} frames (at {model_fps:g} fps) before the scene's first frame "
+            f"({context.scene.frame_start}); they were padded with the pose at that frame")
+    if retarget.looks_stepped(window.joints):
+        prep.warnings.append("the past motion looks stepped (held poses and jumps, as with constant "
+                             "interpolation); the forecast expects smooth motion: use Bézier or linear keys")
+    height = retarget.body_height(window.joints[-1])
+    if not 1.2 <= height <= 2.3:
+        prep.warnings.append(
+            f"the character measures about {height:.2f} m tall (from its bone lengths, unit scale "
+            f"{window.metres_per_unit:g}); the model was trained on people 1.5-1.95 m tall: check the "
+            f"armature's scale or Scene › Units › Unit Scale")
+    return window
+
+
+def forecast(context, armature, frame: int | None = None, settings: ForecastSettings | None = None,
+             progress=None) -> ForecastResult:
+    """Forecast `armature` (object or name) from `frame` (default: the current frame) and key it into a
+    forecast action; a forecast already shown on it is replaced. `progress(fraction, text)` is told
+    how far it got. Raises ForecastError (nothing changed) on any bad input."""
+    settings = settings or ForecastSettings()
+    report = progress or (lambda fraction, text: None)
+    t_start = time.perf_counter()
+    report(0.0, "Loading the model")
+    forecaster = load_forecaster(context, settings)
+    meta = forecaster.meta
+    frames = _frames_to_key(settings, meta.future)
+    prep = _prepare(context, armature, frame, settings, frames, meta.fps)
+    obj = prep.obj
+    if settings.contact_distance < 0:
+        raise ForecastError(f"The contact distance must be positive (got {settings.contact_distance:g} m)")
+    include = _collection(settings.include_collection, "include")
+    exclude = _collection(settings.exclude_collection, "exclude")
+    rec = ownership.record_of(obj)
+    if rec is not None:
+        ownership.show_user_action(obj, rec)
+    try:
+        report(0.15, "Reading the past")
+        window = _read_past(context, prep, meta.past, meta.fps)
+        report(0.3, "Sampling the scene")
+        mpu = window.metres_per_unit
+        root = window.joints[-1, 0] / mpu
+        sample = scene_sampling.sample_scene(context, obj, root, meta.radius / mpu, meta.num_points,
+                                             seed=settings.seed, include_collection=include,
+                                             exclude_collection=exclude)
+        scene_sampling.require_scene(sample, obj, context.scene)
+        prep.timings["sample_scene"] = sample.seconds
+        report(0.45, "Running the networks")
+        from ..model.contact import contact_threshold
+
+        distance = settings.contact_distance or meta.contact_distance
+        forecaster.eps = contact_threshold(distance, meta.sigma)
+        try:
+            out = forecaster.forecast(window.joints, sample.points.astype(np.float64) * mpu)
+        except ValueError as e:
+            raise ForecastError(f"The forecast failed on armature {obj.name!r}: {e}") from None
+        prep.timings.update(out.timings)
+        prep.warnings.extend(out.warnings)
+    except BaseException:
+        if rec is not None:
+            ownership.show_forecast(obj, rec)
+        raise
+    report(0.8, "Keying the forecast")
+    result = _key(context, prep, window, out.joints / mpu, out.contact_points, meta.fps, settings, rec)
+    result.contact_maps = out.contact_maps
+    result.scene_points = sample.points
+    result.network_joints = out.joints / mpu
+    result.timings["total"] = time.perf_counter() - t_start
+    report(1.0, "Done")
+    return result
+
+
+def key_prediction(context, armature, joints, contact_points=None, frame: int | None = None,
+                   settings: ForecastSettings | None = None, fps: float = 30.0, past: int = 30) -> ForecastResult:
+    """Key a given prediction on `armature` exactly as a forecast is keyed (no network, no torch):
+    joints [T, 22, 3] world space in scene units at `fps`, frames 1..T after `frame`; contact_points
+    [T, 22, 4] (x, y, z in scene units, flag) for the contact cleanup."""
+    settings = settings or ForecastSettings()
+    joints = np.asarray(joints, np.float64)
+    if joints.ndim != 3 or joints.shape[1:] != (22, 3):
+        raise ForecastError(f"joints have shape {joints.shape}; expected [T, 22, 3]")
+    if not np.isfinite(joints).all():
+        raise ForecastError("the joints to key contain NaN or infinite values")
+    frames = _frames_to_key(settings, len(joints))
+    prep = _prepare(context, armature, frame, settings, frames, fps)
+    rec = ownership.record_of(prep.obj)
+    if rec is not None:
+        ownership.show_user_action(prep.obj, rec)
+    try:
+        window = _read_past(context, prep, past, fps)
+    except BaseException:
+        if rec is not None:
+            ownership.show_forecast(prep.obj, rec)
+        raise
+    cp = np.zeros(joints.shape[:2] + (4,)) if contact_points is None else np.array(contact_points, np.float64)
+    cp[..., :3] *= window.metres_per_unit
+    result = _key(context, prep, window, joints, cp, fps, settings, rec)
+    result.network_joints = joints
+    return result
+
+
+def _frames_to_key(settings: ForecastSettings, available: int) -> int:
+    if settings.frames < 0:
+        raise ForecastError(f"The number of frames to key must be positive (got {settings.frames})")
+    return min(settings.frames or available, available)
+
+
+def _key(context, prep: _Prepared, window, joints_units, contact_points_m, model_fps, settings, rec) -> ForecastResult:
+    """Solve the rig for the prediction and write it into a new forecast action (replacing `rec`'s)."""
+    obj = prep.obj
+    try:
+        t0 = time.perf_counter()
+        keyed, basis = _solve(prep, window, joints_units, contact_points_m, model_fps, settings)
+        prep.timings["retarget"] = time.perf_counter() - t0
+    except BaseException:
+        if rec is not None:
+            ownership.show_forecast(obj, rec)
+        raise
+    t1 = time.perf_counter()
+    if rec is not None:
+        ownership.clear(obj)                # a second forecast replaces the first
+    key_frames = prep.frame + np.arange(1, prep.count + 1, dtype=np.float64)
+    action, bag = ownership.create_forecast_action(obj, prep.frame)
+    try:
+        channels = _write_keys(obj, bag, prep.plan, window.state, basis, prep.frame, key_frames)
+    except BaseException:
+        ownership.clear(obj)                # leave no half-written forecast behind
+        raise
+    ownership.finish_record(obj, prep.frame + prep.count, channels)
+    prep.timings["keying"] = time.perf_counter() - t1
+    mpu = window.metres_per_unit
+    return ForecastResult(
+        armature=obj.name, action=action.name, frame=prep.frame, frames=key_frames,
+        joints=keyed, network_joints=joints_units, contact_points=_contacts_in_units(contact_points_m, mpu),
+        contact_maps=np.zeros(contact_points_m.shape[:2] + (0,)), scene_points=np.zeros((0, 3)),
+        past_joints=window.joints / mpu, joint_map=prep.jmap.spec.name, timings=prep.timings,
+        warnings=prep.warnings)
+
+
+def _solve(prep: _Prepared, window, joints_units, contact_points_m, model_fps, settings):
+    """The joints to key at each scene frame [K, J, 3] (world, scene units) and the keyed bones'
+    local basis matrices [K, B, 4, 4]: eased out of the past, resampled, solved, contacts pinned."""
+    plan, state = prep.plan, window.state
+    mpu = window.metres_per_unit
+    past_units = window.joints / mpu
+    blended = retarget.blend_from_past(past_units, joints_units, settings.blend_frames)
+    keyed = retarget.resample_forecast(past_units[-1], blended, model_fps, prep.scene_fps, prep.count)
+    contacts = retarget.resample_nearest(contact_points_m, model_fps, prep.scene_fps, prep.count)
+    inv_world = np.linalg.inv(window.future_world)                        # [K, 4, 4]
+
+    def to_armature(points):                                              # [K, ..., 3] world → armature
+        flat = points.reshape(len(points), -1, 3)
+        out = np.einsum("kij,knj->kni", inv_world[:, :3, :3], flat) + inv_world[:, None, :3, 3]
+        return out.reshape(points.shape)
+
+    joints_arm = to_armature(keyed)
+    joints_last = prep.jmap.joints_from_heads(state.pose[:, :3, 3])
+    rots = retarget.solve_rotations(plan, state.pose, joints_last, joints_arm)
+    basis, pose = retarget.compose_pose(plan, state.basis, rots, joints_arm[:, 0])
+    if settings.contact_cleanup:
+        # distances in armature units (scene units over the object's scale) per metre
+        arm_units = 1.0 / (mpu * np.cbrt(abs(np.linalg.det(state.matrix_world[:3, :3]))))
+        points_arm = to_armature(contacts[..., :3] / mpu)
+        pins = []
+        for joint, _, _, _, effector in plan.limbs:
+            pins.append(retarget.contact_pins(
+                contacts[:, joint, 3] > 0.5, points_arm[:, joint], ramp=3, split=0.05 * arm_units,
+                start=state.pose[effector, :3, 3], near=0.02 * arm_units))
+        rots = retarget.apply_contact_ik(plan, rots, pose, pins)
+        basis, pose = retarget.compose_pose(plan, state.basis, rots, joints_arm[:, 0])
+    if not np.isfinite(basis[:, plan.keyed]).all():
+        raise ForecastError(f"The forecast of armature {prep.obj.name!r} could not be solved into bone "
+                            f"rotations (non-finite values): check the rig's scale and rest pose")
+    return keyed, basis
+
+
+def _contacts_in_units(cp, mpu):
+    out = np.array(cp, np.float64)
+    out[..., :3] /= mpu
+    return out
+
+
+def _write_keys(obj, bag, plan, state, basis, frame, key_frames) -> list:
+    """Key every keyed bone's transform channels; returns the channels written ("path|index")."""
+    rig = plan.rig
+    existing = {(fc.data_path, fc.array_index) for fc in bag.fcurves}
+    channels = []
+    for b in plan.keyed:
+        name = rig.names[b]
+        pb = obj.pose.bones[name]
+        mode = state.rotation_modes[b]
+        r = retarget.rotation_of_basis(basis[:, b])
+        if mode == 'QUATERNION':
+            prev = rotations.normalize(state.quaternion[b])
+            values = rotations.continuous_quaternions(rotations.matrix_to_quaternion(r), prev)
+            write = [("rotation_quaternion", values, state.quaternion[b])]
+        elif mode == 'AXIS_ANGLE':
+            q = rotations.matrix_to_quaternion(r)
+            values = rotations.continuous_axis_angles(q, state.axis_angle[b])
+            write = [("rotation_axis_angle", values, state.axis_angle[b])]
+        else:
+            values = rotations.continuous_eulers(r, state.euler[b], mode)
+            write = [("rotation_euler", values, state.euler[b])]
+        loc_path, scale_path = pb.path_from_id("location"), pb.path_from_id("scale")
+        if b == plan.location_bone or any((loc_path, i) in existing for i in range(3)):
+            write.append(("location", basis[:, b, :3, 3], state.location[b]))
+        if any((scale_path, i) in existing for i in range(3)):
+            write.append(("scale", np.broadcast_to(state.scale[b], (len(key_frames), 3)), state.scale[b]))
+        for prop, values, current in write:
+            path = pb.path_from_id(prop)
+            for i in range(values.shape[1]):
+                fc = keying.ensure_fcurve(bag, path, i, name)
+                if len(fc.modifiers):
+                    for mod in list(fc.modifiers):
+                        fc.modifiers.remove(mod)
+                keying.replace_after(fc, frame, key_frames, values[:, i], float(current[i]))
+                channels.append(f"{path}|{i}")
+    return channels
+
+
+# -- clear and apply ---------------------------------------------------------------------------------------------
+
+def has_forecast(armature) -> bool:
+    return armature is not None and ownership.record_of(armature) is not None
+
+
+def clear(context, armature) -> None:
+    """Remove the forecast shown on `armature` and show the user's own action again."""
+    obj = _armature(context, armature)
+    if not ownership.clear(obj):
+        raise ForecastError(f"Armature {obj.name!r} shows no forecast: there is nothing to clear")
+
+
+def apply(context, armature, key_step: int = 1) -> int:
+    """Write the forecast into the user's own action (a key every `key_step` frames, and on the
+    last frame), then clear it. Returns how many keys were written. Creates the user's action when
+    the rig had none."""
+    import bpy
+
+    obj = _armature(context, armature)
+    rec = ownership.record_of(obj)
+    if rec is None:
+        raise ForecastError(f"Armature {obj.name!r} shows no forecast: there is nothing to apply")
+    if key_step < 1:
+        raise ForecastError(f"The key step must be 1 or more frames (got {key_step})")
+    if rec.forecast_action is None:
+        raise ForecastError(f"The forecast action of {obj.name!r} was deleted: forecast again, then apply")
+    source = keying.existing_channelbag(obj, rec.forecast_action)
+    curves = {}
+    for entry in rec.channels:
+        path, _, index = entry.rpartition("|")
+        fc = keying.find_fcurve(source, path, int(index))
+        if fc is None:
+            continue
+        co = np.empty(2 * len(fc.keyframe_points))
+        fc.keyframe_points.foreach_get("co", co)
+        x, y = co[0::2], co[1::2]
+        pick = (x > rec.frame + 1e-6) & (x <= rec.end + 1e-6)
+        pick &= (np.abs((x - rec.frame) % key_step) < 1e-6) | (np.abs(x - rec.end) < 1e-6)
+        curves[(path, int(index))] = (x[pick], y[pick], fc.evaluate(rec.frame))
+    user = rec.user_action
+    ownership.clear(obj)
+    if user is None:
+        user = bpy.data.actions.new(f"{obj.name}Action")
+        keying.assign_action(obj, user)
+    bag = keying.channelbag(obj, user)
+    written = 0
+    for (path, index), (x, y, at_frame) in curves.items():
+        group = path.split('"')[1] if path.startswith("pose.bones[") else ""
+        fc = keying.ensure_fcurve(bag, path, index, group)
+        if len(fc.keyframe_points) == 0:
+            kp = fc.keyframe_points.insert(rec.frame, at_frame)
+            kp.interpolation = 'BEZIER'
+        else:
+            keying.cut_after(fc, rec.frame, until=rec.end)
+        keying.add_keys(fc, x, y)
+        written += len(x)
+    return written

@@ -1,0 +1,143 @@
+"""What a forecast owns, recorded in ID custom properties so Clear works after save and reopen (bpy).
+
+The forecast is shown through its own action: a copy of the user's action with the forecast keys
+after the current frame. While it is shown, the user's action is kept by a fake user (and by the
+record's pointer) and is never modified; Clear reassigns it and removes the copy; Apply writes the
+forecast keys into it, only when asked.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import bpy
+
+from . import keying
+
+RECORD = "contact_forecast"            # on the armature object: the record of its forecast
+OWNER = "contact_forecast_owner"       # on the forecast action: the armature it belongs to
+
+
+@dataclass
+class ForecastRecord:
+    forecast_action: object     # bpy.types.Action or None (deleted by hand)
+    user_action: object         # bpy.types.Action or None (the rig had none)
+    user_slot: str
+    user_fake_user: bool
+    created_animation_data: bool
+    user_extrapolation: str     # the rig's action extrapolation, when the forecast changed it ("" if not)
+    frame: int
+    end: int
+    channels: list              # "data_path|index" of every keyed channel
+
+
+def record_of(obj) -> ForecastRecord | None:
+    data = obj.get(RECORD)
+    if data is None or not hasattr(data, "get"):
+        return None
+    return ForecastRecord(
+        forecast_action=data.get("forecast_action"), user_action=data.get("user_action"),
+        user_slot=str(data.get("user_slot", "")), user_fake_user=bool(data.get("user_fake_user", False)),
+        created_animation_data=bool(data.get("created_animation_data", False)),
+        user_extrapolation=str(data.get("user_extrapolation", "")),
+        frame=int(data.get("frame", 0)), end=int(data.get("end", 0)),
+        channels=list(data.get("channels", [])))
+
+
+def is_forecast_action(action) -> bool:
+    return action is not None and OWNER in action
+
+
+def user_action(obj):
+    """The animator's own action of `obj`: the recorded one while a forecast is shown."""
+    rec = record_of(obj)
+    if rec is not None:
+        return rec.user_action
+    ad = obj.animation_data
+    action = None if ad is None else ad.action
+    return None if is_forecast_action(action) else action
+
+
+def show_user_action(obj, rec: ForecastRecord) -> None:
+    """Temporarily show the user's action (to read the past from it); `show_forecast` undoes it."""
+    keying.assign_action(obj, rec.user_action, rec.user_slot)
+
+
+def show_forecast(obj, rec: ForecastRecord) -> None:
+    if rec.forecast_action is not None:
+        keying.assign_action(obj, rec.forecast_action, rec.user_slot)
+
+
+def create_forecast_action(obj, frame: int):
+    """A copy of the user's action (or a new action), assigned to `obj`, and the record of it.
+
+    Returns (forecast action, channel container of obj in it). Nothing of the user's is modified but
+    their action's fake-user flag, which the record restores on Clear.
+    """
+    ad = obj.animation_data
+    created = ad is None
+    source = user_action(obj)
+    slot = keying.assigned_slot_identifier(obj) if source is not None else ""
+    if source is not None:
+        forecast = source.copy()
+        forecast.name = f"{source.name} [forecast]"
+    else:
+        forecast = bpy.data.actions.new(f"{obj.name} [forecast]")
+    forecast.use_fake_user = False
+    forecast[OWNER] = obj
+    record = {"forecast_action": forecast, "user_slot": slot, "frame": int(frame), "end": int(frame),
+              "created_animation_data": int(created), "channels": []}
+    if source is not None:
+        record["user_action"] = source
+        record["user_fake_user"] = int(source.use_fake_user)
+        source.use_fake_user = True
+    elif ad is not None and len(ad.nla_tracks):
+        # Animated by NLA strips only: the new action must not hold its first key over the past.
+        record["user_extrapolation"] = ad.action_extrapolation
+        ad.action_extrapolation = 'HOLD_FORWARD'
+    obj[RECORD] = record
+    keying.assign_action(obj, forecast, slot)
+    return forecast, keying.channelbag(obj, forecast)
+
+
+def finish_record(obj, end: int, channels: list) -> None:
+    obj[RECORD]["end"] = int(end)
+    obj[RECORD]["channels"] = list(channels)
+
+
+def clear(obj) -> bool:
+    """Remove the forecast of `obj` and show the user's action again. False when there was none."""
+    rec = record_of(obj)
+    if rec is None:
+        return False
+    ad = obj.animation_data
+    if ad is not None:
+        if rec.user_action is not None:
+            keying.assign_action(obj, rec.user_action, rec.user_slot)
+        else:
+            ad.action = None
+    if rec.user_action is not None:
+        rec.user_action.use_fake_user = rec.user_fake_user
+    if rec.user_extrapolation and ad is not None:
+        ad.action_extrapolation = rec.user_extrapolation
+    forecast = rec.forecast_action
+    del obj[RECORD]
+    if forecast is not None and forecast.name in bpy.data.actions:
+        bpy.data.actions.remove(forecast)
+    ad = obj.animation_data
+    if (rec.created_animation_data and ad is not None and ad.action is None and not len(ad.drivers)
+            and not len(ad.nla_tracks)):
+        obj.animation_data_clear()
+    return True
+
+
+def orphan_forecast_actions() -> list:
+    """Forecast actions whose armature no longer records them (e.g. the armature was deleted)."""
+    out = []
+    for action in bpy.data.actions:
+        if not is_forecast_action(action):
+            continue
+        owner = action.get(OWNER)
+        rec = record_of(owner) if owner is not None else None
+        if rec is None or rec.forecast_action != action:
+            out.append(action)
+    return out

@@ -1,0 +1,264 @@
+"""Evaluate forecasts the way the paper does, plus what the paper does not show.
+
+`python -m model.evaluate --data DIR [--weights model/weights] [--out RESULTS]` prints and writes
+(Markdown and JSON) for the test split:
+- the paper's table: path and pose error (mm) at 0.5/1.0/1.5/2.0 s and the mean, for the model
+  with predicted contacts, with ground-truth contacts, the "w/o contact" model, and the zero-,
+  constant- and damped-constant-velocity baselines;
+- the same table per behaviour (the most frequent generator tag among a window's future frames);
+- stage-1 contact quality against the generator's labels (precision, recall, F1 of the flags,
+  contact-point error in mm, future contact-map MSE), against "repeat the last past contact map";
+- physical plausibility of the predicted motion: stance-foot sliding and depth below the surface;
+- a PNG plot of error against horizon.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .baselines import ConstantVelocity, DampedConstantVelocity, ZeroVelocity
+from .checkpoint import read_checkpoint
+from .contact import contact_maps, nearest_contact_points
+from .forecaster import WEIGHTS_DIR, Forecaster
+from .metrics import at_horizons, path_error, pose_error
+from .skeleton import get_skeleton
+
+FOOT_JOINTS = ("left_ankle", "right_ankle", "left_foot", "right_foot")
+_COLUMNS = ("0.5s", "1.0s", "1.5s", "2.0s", "mean")
+
+
+def _batches(dataset, batch_size):
+    for s in range(0, len(dataset), batch_size):
+        items = [dataset[i] for i in range(s, min(s + batch_size, len(dataset)))]
+        yield {k: np.stack([np.asarray(it[k]) for it in items]) for k in items[0]
+               if isinstance(items[0][k], (np.ndarray, torch.Tensor))}
+
+
+def surface_height(points: np.ndarray, xy: np.ndarray, below: np.ndarray, radius: float = 0.05) -> np.ndarray:
+    """Height of the highest scene point within `radius` (horizontally) of each query and not above
+    `below` + 0.3 m (so a table top overhead is not the floor). points [N, 3]; xy [Q, 2]; below [Q].
+    NaN where no point is near."""
+    d = np.linalg.norm(points[None, :, :2] - xy[:, None], axis=-1)          # [Q, N]
+    ok = (d < radius) & (points[None, :, 2] < below[:, None] + 0.3)
+    z = np.where(ok, points[None, :, 2], -np.inf).max(axis=1)
+    return np.where(np.isfinite(z), z, np.nan)
+
+
+def plausibility(joints: np.ndarray, points: np.ndarray, skeleton, fps: float) -> dict:
+    """Stance-foot sliding and penetration of one forecast. joints [T, J, 3]; points [N, 3].
+
+    A foot joint is "in stance" at a frame when it is within 3 cm of the surface beneath it at both
+    that frame and the previous one; sliding is its horizontal travel per frame (mm). Depth is how
+    far a foot joint is below the surface beneath it (mm, 0 when above).
+    """
+    feet = [skeleton.index(n) for n in FOOT_JOINTS if n in skeleton.joints]
+    x = joints[:, feet]                                                      # [T, F, 3]
+    flat = x.reshape(-1, 3)
+    h = surface_height(points, flat[:, :2], flat[:, 2]).reshape(x.shape[:2])
+    gap = x[..., 2] - h
+    depth = np.nan_to_num(np.clip(-gap, 0, None)) * 1000
+    stance = (np.abs(gap[1:]) < 0.03) & (np.abs(gap[:-1]) < 0.03)
+    slide = np.linalg.norm(x[1:, :, :2] - x[:-1, :, :2], axis=-1) * 1000
+    return {"slide_mm_per_frame": slide[stance].tolist(), "depth_mm": depth.ravel().tolist()}
+
+
+def _summarise_plausibility(rows: list[dict]) -> dict:
+    slide = np.concatenate([r["slide_mm_per_frame"] for r in rows]) if rows else np.zeros(0)
+    depth = np.concatenate([r["depth_mm"] for r in rows]) if rows else np.zeros(0)
+    return {"stance_slide_mm_per_frame_mean": float(slide.mean()) if slide.size else 0.0,
+            "stance_slide_mm_per_frame_p95": float(np.percentile(slide, 95)) if slide.size else 0.0,
+            "depth_below_surface_mm_mean": float(depth.mean()) if depth.size else 0.0,
+            "depth_below_surface_mm_max": float(depth.max()) if depth.size else 0.0,
+            "frames_deeper_than_2cm_pct": float((depth > 20).mean() * 100) if depth.size else 0.0}
+
+
+def contact_quality(pred_maps, pred_points, true_maps, labels, label_xyz, eps) -> dict:
+    """Stage-1 quality for a batch. pred_maps, true_maps [B, T, J, N]; pred_points [B, T, J, 4];
+    labels [B, T, J] bool (the generator's), label_xyz [B, T, J, 3] (centred like the points)."""
+    flag = pred_maps.max(axis=-1) > eps
+    tp = float((flag & labels).sum()); fp = float((flag & ~labels).sum()); fn = float((~flag & labels).sum())
+    both = flag & labels
+    err = np.linalg.norm(pred_points[..., :3] - label_xyz, axis=-1)[both] * 1000
+    return {"tp": tp, "fp": fp, "fn": fn, "point_err_mm": err.tolist(),
+            "mse_sum": float(((pred_maps - true_maps) ** 2).sum()), "mse_count": float(true_maps.size)}
+
+
+def _f1(acc: dict) -> dict:
+    p = acc["tp"] / max(acc["tp"] + acc["fp"], 1.0)
+    r = acc["tp"] / max(acc["tp"] + acc["fn"], 1.0)
+    return {"precision": p, "recall": r, "f1": 2 * p * r / max(p + r, 1e-12),
+            "contact_point_error_mm": float(np.mean(acc["point_err_mm"])) if acc["point_err_mm"] else float("nan"),
+            "future_map_mse": acc["mse_sum"] / max(acc["mse_count"], 1.0)}
+
+
+def evaluate(dataset, methods: dict, skeleton, batch_size: int = 8, tags: tuple[str, ...] = (),
+             sigma: float = 0.2, contact_distance: float = 0.3, past: int = 30, fps: float = 30.0,
+             eps: float | None = None, progress: bool = True) -> dict:
+    """Run every method over the dataset. methods: name -> callable(past [B,P,J,3], points [B,N,3],
+    gt_contacts [B,T,J,4]) -> Forecast (batched). Returns the nested results dictionary."""
+    from .contact import contact_threshold
+    eps = contact_threshold(contact_distance, sigma) if eps is None else eps
+    root = skeleton.root
+    path, pose = defaultdict(list), defaultdict(list)
+    window_tags, plaus = [], defaultdict(list)
+    cq = {k: {"tp": 0.0, "fp": 0.0, "fn": 0.0, "point_err_mm": [], "mse_sum": 0.0, "mse_count": 0.0}
+          for k in ("stage1", "repeat_last_map")}
+    bar = None
+    if progress:
+        try:
+            from tqdm import tqdm
+            bar = tqdm(total=len(dataset), desc="evaluate", dynamic_ncols=True)
+        except ImportError:
+            pass
+    for batch in _batches(dataset, batch_size):
+        joints, points = batch["joints"].astype(np.float32), batch["points"].astype(np.float32)
+        past_j, fut = joints[:, :past], joints[:, past:]
+        tj, tp = torch.from_numpy(fut), torch.from_numpy(points)
+        gt_cont = nearest_contact_points(tj, tp, contact_distance).numpy()
+        if "tag" in batch:
+            t = batch["tag"][:, past:] if batch["tag"].ndim == 2 else batch["tag"][:, None]
+            window_tags += [int(np.bincount(row).argmax()) for row in t]
+        true_maps = contact_maps(tj, tp, sigma).numpy() if "contact" in batch else None
+        for name, fn in methods.items():
+            out = fn(past_j, points, gt_cont)
+            path[name].append(path_error(out.joints, fut, root))
+            pose[name].append(pose_error(out.joints, fut, root))
+            for i in range(len(joints)):
+                plaus[name].append(plausibility(out.joints[i], points[i], skeleton, fps))
+            if true_maps is not None and name in ("model", "zero_velocity"):
+                labels = batch["contact"][:, past:].astype(bool)
+                q = contact_quality(out.contact_maps, out.contact_points, true_maps, labels,
+                                    batch["contact_xyz"][:, past:], eps)
+                acc = cq["stage1" if name == "model" else "repeat_last_map"]
+                for k in ("tp", "fp", "fn", "mse_sum", "mse_count"):
+                    acc[k] += q[k]
+                acc["point_err_mm"] += q["point_err_mm"]
+        if bar is not None:
+            bar.update(len(joints))
+    if bar is not None:
+        bar.close()
+    res = {"windows": int(sum(len(p) for p in next(iter(path.values())))), "overall": {}, "per_behaviour": {},
+           "contact_quality": {}, "plausibility": {}}
+    wt = np.array(window_tags)
+    for name in methods:
+        pe, qe = np.concatenate(path[name]), np.concatenate(pose[name])
+        res["overall"][name] = {"path": at_horizons(pe.mean(0), fps), "pose": at_horizons(qe.mean(0), fps)}
+        res["plausibility"][name] = _summarise_plausibility(plaus[name])
+        if len(wt) == len(pe):
+            for ti, tname in enumerate(tags):
+                sel = wt == ti
+                if sel.any():
+                    res["per_behaviour"].setdefault(tname, {"windows": int(sel.sum())})[name] = {
+                        "path": at_horizons(pe[sel].mean(0), fps), "pose": at_horizons(qe[sel].mean(0), fps)}
+    for k, acc in cq.items():
+        if acc["mse_count"]:
+            res["contact_quality"][k] = _f1(acc)
+    res["_per_frame"] = {name: {"path": np.concatenate(path[name]).mean(0).tolist(),
+                                "pose": np.concatenate(pose[name]).mean(0).tolist()} for name in methods}
+    return res
+
+
+def markdown(res: dict) -> str:
+    """The results as Markdown tables."""
+    def table(rows: dict) -> list[str]:
+        head = "| method | " + " | ".join(f"path {c}" for c in _COLUMNS) + " | " + \
+               " | ".join(f"pose {c}" for c in _COLUMNS) + " |"
+        lines = [head, "|" + "---|" * (1 + 2 * len(_COLUMNS))]
+        for name, r in rows.items():
+            if not isinstance(r, dict) or "path" not in r:
+                continue
+            cells = [f"{r['path'].get(c, float('nan')):.1f}" for c in _COLUMNS] + \
+                    [f"{r['pose'].get(c, float('nan')):.1f}" for c in _COLUMNS]
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
+        return lines
+    out = [f"## Forecast error (mm), {res['windows']} test windows", ""] + table(res["overall"])
+    for tag, rows in res["per_behaviour"].items():
+        out += ["", f"### {tag} ({rows['windows']} windows)", ""] + table(rows)
+    if res["contact_quality"]:
+        out += ["", "## Contact quality (future frames, against the generator's labels)", "",
+                "| predictor | precision | recall | F1 | contact-point error (mm) | future map MSE |",
+                "|---|---|---|---|---|---|"]
+        for k, q in res["contact_quality"].items():
+            out.append(f"| {k} | {q['precision']:.3f} | {q['recall']:.3f} | {q['f1']:.3f} | "
+                       f"{q['contact_point_error_mm']:.1f} | {q['future_map_mse']:.5f} |")
+    out += ["", "## Physical plausibility of the predicted motion", "",
+            "| method | stance slide mean (mm/frame) | p95 | depth below surface mean (mm) | max | frames > 2 cm deep (%) |",
+            "|---|---|---|---|---|---|"]
+    for name, p in res["plausibility"].items():
+        out.append(f"| {name} | {p['stance_slide_mm_per_frame_mean']:.2f} | {p['stance_slide_mm_per_frame_p95']:.2f} | "
+                   f"{p['depth_below_surface_mm_mean']:.2f} | {p['depth_below_surface_mm_max']:.1f} | "
+                   f"{p['frames_deeper_than_2cm_pct']:.2f} |")
+    return "\n".join(out) + "\n"
+
+
+def plot(res: dict, path: Path, fps: float = 30.0) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for name, per in res["_per_frame"].items():
+        t = (np.arange(len(per["path"])) + 1) / fps
+        axes[0].plot(t, per["path"], label=name)
+        axes[1].plot(t, per["pose"], label=name)
+    for ax, title in zip(axes, ("path error (mm)", "pose error (mm)")):
+        ax.set_xlabel("horizon (s)"); ax.set_title(title); ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> None:
+    from .data.windows import WindowDataset
+    ap = argparse.ArgumentParser(description="Evaluate the forecaster and the baselines on the test split.")
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--weights", default=str(WEIGHTS_DIR), help="folder with contact_lite, motion_lite "
+                    "and motion_nocontact_lite .safetensors")
+    ap.add_argument("--out", default="results")
+    ap.add_argument("--num-points", type=int, default=5000)
+    ap.add_argument("--stride", type=int, default=15)
+    ap.add_argument("--max-windows", type=int, default=0)
+    ap.add_argument("--batch-size", type=int, default=8)
+    ap.add_argument("--threads", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args(argv)
+    if a.threads:
+        torch.set_num_threads(a.threads)
+    ds = WindowDataset.from_directory(a.data, split="test", num_points=a.num_points, stride=a.stride,
+                                      augment=False, seed=a.seed)
+    if a.max_windows:
+        ds = torch.utils.data.Subset(ds, range(min(a.max_windows, len(ds))))
+    w = Path(a.weights)
+    model = Forecaster.from_files(w / "contact_lite.safetensors", w / "motion_lite.safetensors",
+                                  device="cpu", seed=a.seed)
+    sk = model.skeleton
+    methods = {
+        "model": lambda p, s, g: model.forecast_batch(p, s),
+        "model_gt_contacts": lambda p, s, g: model.forecast_batch(p, s, future_contacts=g),
+    }
+    nocontact = w / "motion_nocontact_lite.safetensors"
+    if nocontact.exists():
+        ablation = Forecaster.from_files(None, nocontact, device="cpu", seed=a.seed)
+        methods["model_without_contacts"] = lambda p, s, g: ablation.forecast_batch(p, s)
+    for b in (ZeroVelocity(sk), ConstantVelocity(sk), DampedConstantVelocity(sk)):
+        methods[b.name] = lambda p, s, g, b=b: b.forecast_batch(p, s)
+    tags = getattr(getattr(ds, "dataset", ds), "tags", ())
+    res = evaluate(ds, methods, sk, batch_size=a.batch_size, tags=tuple(tags),
+                   sigma=model.meta.sigma, contact_distance=model.meta.contact_distance)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    md = markdown(res)
+    print(md)
+    (out / "evaluation.md").write_text(md)
+    (out / "evaluation.json").write_text(json.dumps(res, indent=1))
+    plot(res, out / "error_vs_horizon.png")
+    print(f"wrote {out / 'evaluation.md'}, {out / 'evaluation.json'}, {out / 'error_vs_horizon.png'}")
+
+
+if __name__ == "__main__":
+    main()
