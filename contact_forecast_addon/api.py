@@ -234,14 +234,15 @@ def _load_forecaster(contact, motion, device, seed):
 
 def checkpoint_info(context, settings: ForecastSettings | None = None) -> dict | None:
     """P, T, fps, σ, radius, N and the contact distance of the motion checkpoint the settings name
-    (None when torch or the file is missing); for the panel."""
-    if not status.torch_available():
-        return None
+    (None when the file is missing or unreadable); for the panel. Reads the file's header only:
+    no torch, no network built."""
+    from ..model.checkpoint import DEFAULT_MOTION_WEIGHTS, CheckpointError, read_meta
+
+    _, motion, _ = _weights_paths(context, settings or ForecastSettings())
     try:
-        forecaster = load_forecaster(context, settings)
-    except ForecastError:
+        m = read_meta(motion or DEFAULT_MOTION_WEIGHTS)
+    except CheckpointError:
         return None
-    m = forecaster.meta
     return {"past": m.past, "future": m.future, "fps": m.fps, "sigma": m.sigma, "radius": m.radius,
             "num_points": m.num_points, "contact_distance": m.contact_distance}
 

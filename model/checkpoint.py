@@ -15,9 +15,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import torch
 
 FORMAT_VERSION = 1
+# The weights that ship with the extension (made by `make train`).
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+DEFAULT_CONTACT_WEIGHTS = WEIGHTS_DIR / "contact_lite.safetensors"
+DEFAULT_MOTION_WEIGHTS = WEIGHTS_DIR / "motion_lite.safetensors"
 _META_KEY = "contact_forecast"
 _MAX_HEADER = 100 * 1024 * 1024
 _DTYPES = {"F32": np.float32, "F16": np.float16, "F64": np.float64, "I64": np.int64,
@@ -48,7 +51,7 @@ class CheckpointMeta:
         return dict(self.__dict__)
 
 
-def save_checkpoint(path: str | os.PathLike, state_dict: dict[str, torch.Tensor],
+def save_checkpoint(path: str | os.PathLike, state_dict: dict,
                     meta: CheckpointMeta) -> None:
     """Write tensors and metadata; the file is written beside and then renamed, never half-written."""
     header: dict = {"__metadata__": {_META_KEY: json.dumps(meta.to_dict(), sort_keys=True)}}
@@ -74,15 +77,10 @@ def save_checkpoint(path: str | os.PathLike, state_dict: dict[str, torch.Tensor]
     os.replace(tmp, path)
 
 
-def read_checkpoint(path: str | os.PathLike) -> tuple[dict[str, torch.Tensor], CheckpointMeta]:
-    """Read tensors and metadata, checking the layout; raise CheckpointError naming the file."""
-    path = Path(path)
+def _read_header(path: Path, data: bytes) -> tuple[dict, CheckpointMeta, int]:
+    """(tensor entries, metadata, header size) from the first bytes of a checkpoint file."""
     def fail(why: str) -> CheckpointError:
         return CheckpointError(f"checkpoint {path}: {why}")
-    try:
-        data = path.read_bytes()
-    except OSError as e:
-        raise fail(f"cannot be read ({e.strerror or e})") from None
     if data[:2] == b"PK" or data[:1] == b"\x80":
         raise fail("is a pickle or torch.save file; Contact Forecast loads only its own "
                    ".safetensors checkpoints, which cannot run code. Re-export it with "
@@ -101,6 +99,36 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict[str, torch.Tensor], C
     if meta.format_version > FORMAT_VERSION:
         raise fail(f"has format version {meta.format_version}; this version reads up to "
                    f"{FORMAT_VERSION}: update the extension")
+    return header, meta, n
+
+
+def _read_bytes(path: Path, limit: int | None = None) -> bytes:
+    try:
+        with open(path, "rb") as f:
+            return f.read() if limit is None else f.read(limit)
+    except OSError as e:
+        raise CheckpointError(f"checkpoint {path}: cannot be read ({e.strerror or e})") from None
+
+
+def read_meta(path: str | os.PathLike) -> CheckpointMeta:
+    """Only the metadata (reads the header, needs no torch): for showing P, T, sigma… in a UI."""
+    path = Path(path)
+    head = _read_bytes(path, 8)
+    if len(head) == 8 and head[:2] != b"PK" and head[:1] != b"\x80":
+        (n,) = struct.unpack("<Q", head)
+        head = _read_bytes(path, 8 + min(n, _MAX_HEADER))
+    return _read_header(path, head)[1]
+
+
+def read_checkpoint(path: str | os.PathLike) -> tuple[dict, CheckpointMeta]:
+    """Read tensors (torch, name -> tensor) and metadata, checking the layout; raise
+    CheckpointError naming the file."""
+    import torch
+    path = Path(path)
+    def fail(why: str) -> CheckpointError:
+        return CheckpointError(f"checkpoint {path}: {why}")
+    data = _read_bytes(path)
+    header, meta, n = _read_header(path, data)
     body = memoryview(data)[8 + n:]
     tensors = {}
     for name, info in header.items():
@@ -120,7 +148,7 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict[str, torch.Tensor], C
     return tensors, meta
 
 
-def load_state(module: torch.nn.Module, tensors: dict[str, torch.Tensor], path) -> None:
+def load_state(module, tensors: dict, path) -> None:
     """Load tensors into a module, with a clear error naming the file on any mismatch."""
     own = module.state_dict()
     missing = sorted(set(own) - set(tensors))

@@ -111,3 +111,23 @@ def test_a_newer_format_version_asks_for_an_update(tmp_path):
     save_checkpoint(p, MotionNet(cfg).state_dict(), meta)
     with pytest.raises(CheckpointError, match="update"):
         read_checkpoint(p)
+
+
+def test_read_meta_gives_the_metadata_from_the_header_alone(tmp_path):
+    from model.checkpoint import read_meta
+    p = tmp_path / "m.safetensors"
+    _save(p)
+    meta = read_meta(p)
+    assert meta.stage == "motion" and meta.num_points == 5000 and meta.config["nh_rnn"] == 128
+    p.write_bytes(p.read_bytes()[:200])            # cut inside the header
+    with pytest.raises(CheckpointError, match="m.safetensors"):
+        read_meta(p)
+
+
+def test_the_checkpoint_module_imports_without_torch():
+    import subprocess, sys
+    code = ("import sys; sys.modules['torch'] = None\n"
+            "import model.checkpoint as c; print(c.FORMAT_VERSION)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=str(__import__('pathlib').Path(__file__).resolve().parents[1]))
+    assert out.returncode == 0, out.stderr

@@ -37,7 +37,7 @@ class VIEW3D_PT_contact_forecast(bpy.types.Panel):
         layout.prop(panel, "include_collection")
         layout.prop(panel, "exclude_collection")
 
-        info = api.checkpoint_info(context) if status.torch_available() else None
+        info = api.checkpoint_info(context)
         box = layout.box()
         if info is None:
             box.label(text="Checkpoint: not loaded (see the add-on's preferences)")
