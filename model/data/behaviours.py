@@ -76,10 +76,6 @@ def _ramp(n, t_in, t_out, d_in=15, d_out=15):
     return smoothstep((t - t_in) / max(d_in, 1)) * (1 - smoothstep((t - (t_out - d_out)) / max(d_out, 1)))
 
 
-def _still(state: Stance):
-    return {}, []
-
-
 # ---------------------------------------------------------------------------------------------- idle
 
 

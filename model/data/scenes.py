@@ -19,7 +19,6 @@ FLOOR, CEILING, WALL, PLATFORM, STEP, FURNITURE, STEP_BOX, CLUTTER = range(8)
 KIND_NAMES = ("floor", "ceiling", "wall", "platform", "step", "furniture", "step_box", "clutter")
 WALKABLE = (FLOOR, PLATFORM, STEP, STEP_BOX)
 
-_DEBUG = False
 GRID = 0.05                 # occupancy / height-field cell (m)
 BODY_RADIUS = 0.30          # how far the pelvis path keeps from obstacles (arms swing at ~0.25)
 LANDING = 0.45              # stair landing points: this far off the first/last riser
@@ -713,8 +712,6 @@ def _try_scene(rng, scene_id):
     for fl in b.flights:
         lo_c = scene.coarse_index(fl.landing(False))
         hi_c = scene.coarse_index(fl.landing(True))
-        if _DEBUG:
-            print("flight", comps[fl.lower][lo_c], scene.levels[fl.lower].coarse[lo_c], scene.levels[fl.upper].coarse[hi_c])
         if comps[fl.lower][lo_c] and scene.levels[fl.upper].coarse[hi_c]:
             comps[fl.upper] = _component(scene.levels[fl.upper].coarse, [hi_c])
             usable_flights.append(fl)

@@ -73,13 +73,34 @@ def _hidden(p, owner, lo, hi):
     return hidden
 
 
-def near_path(points: np.ndarray, centres: np.ndarray, radius: float) -> np.ndarray:
-    """[M] bool: within `radius` (3D) of any centre [K, 3]."""
-    keep = np.zeros(len(points), bool)
+def near_path(points: np.ndarray, centres: np.ndarray, radius: float, voxel: float = 0.2) -> np.ndarray:
+    """[M] bool: within `radius` (3D) of any centre [K, 3]. Whole voxels are decided at once;
+    only points in voxels straddling the boundary are tested one by one."""
+    centres = np.asarray(centres, np.float64)
+    cells = np.floor(points / voxel).astype(np.int64)
+    lo = cells.min(0)
+    cells -= lo
+    span = cells.max(0) + 1
+    flat = (cells[:, 0] * span[1] + cells[:, 1]) * span[2] + cells[:, 2]      # 1-D keys sort fast
+    uk, inverse = np.unique(flat, return_inverse=True)
+    uk3 = np.stack([uk // (span[1] * span[2]), (uk // span[2]) % span[1], uk % span[2]], -1) + lo
+    mid = (uk3 + 0.5) * voxel
+    dmin = np.full(len(uk), np.inf)
+    for c in np.array_split(centres, max(1, len(centres) // 64)):
+        dmin = np.minimum(dmin, np.sqrt(((mid[:, None] - c[None]) ** 2).sum(-1)).min(1))
+    half = 0.5 * voxel * np.sqrt(3.0)
+    inside_v, outside_v = dmin + half <= radius, dmin - half > radius
+    keep = inside_v[inverse]
+    edge = np.nonzero(~inside_v[inverse] & ~outside_v[inverse])[0]
     r2 = radius * radius
-    for c in np.array_split(centres, max(1, len(centres) // 32)):
-        d2 = ((points[:, None, :] - c[None].astype(points.dtype)) ** 2).sum(-1)
-        keep |= (d2 <= r2).any(1)
+    for part in np.array_split(edge, max(1, len(edge) // 20000)):
+        if len(part) == 0:
+            continue
+        p = points[part].astype(np.float64)
+        near = np.zeros(len(part), bool)
+        for c in np.array_split(centres, max(1, len(centres) // 64)):
+            near |= (((p[:, None] - c[None]) ** 2).sum(-1) <= r2).any(1)
+        keep[part] = near
     return keep
 
 
