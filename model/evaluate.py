@@ -120,10 +120,9 @@ def evaluate(dataset, methods: dict, skeleton, batch_size: int = 8, tags: tuple[
         past_j, fut = joints[:, :past], joints[:, past:]
         tj, tp = torch.from_numpy(fut), torch.from_numpy(points)
         gt_cont = nearest_contact_points(tj, tp, contact_distance).numpy()
-        if "tag" in batch:
-            t = batch["tag"][:, past:] if batch["tag"].ndim == 2 else batch["tag"][:, None]
-            window_tags += [int(np.bincount(row).argmax()) for row in t]
-        true_maps = contact_maps(tj, tp, sigma).numpy() if "contact" in batch else None
+        if "behaviour" in batch:
+            window_tags += [int(np.bincount(row).argmax()) for row in batch["behaviour"][:, past:]]
+        true_maps = contact_maps(tj, tp, sigma).numpy() if "contact_points" in batch else None
         for name, fn in methods.items():
             out = fn(past_j, points, gt_cont)
             path[name].append(path_error(out.joints, fut, root))
@@ -131,9 +130,9 @@ def evaluate(dataset, methods: dict, skeleton, batch_size: int = 8, tags: tuple[
             for i in range(len(joints)):
                 plaus[name].append(plausibility(out.joints[i], points[i], skeleton, fps))
             if true_maps is not None and name in ("model", "zero_velocity"):
-                labels = batch["contact"][:, past:].astype(bool)
+                labels = batch["contact_points"][:, past:, :, 3] > 0.5
                 q = contact_quality(out.contact_maps, out.contact_points, true_maps, labels,
-                                    batch["contact_xyz"][:, past:], eps)
+                                    batch["contact_points"][:, past:, :, :3], eps)
                 acc = cq["stage1" if name == "model" else "repeat_last_map"]
                 for k in ("tp", "fp", "fn", "mse_sum", "mse_count"):
                     acc[k] += q[k]
@@ -214,6 +213,7 @@ def plot(res: dict, path: Path, fps: float = 30.0) -> None:
 
 
 def main(argv=None) -> None:
+    from .data.sequence_io import load_synthetic
     from .data.windows import WindowDataset
     ap = argparse.ArgumentParser(description="Evaluate the forecaster and the baselines on the test split.")
     ap.add_argument("--data", required=True)
@@ -229,8 +229,8 @@ def main(argv=None) -> None:
     a = ap.parse_args(argv)
     if a.threads:
         torch.set_num_threads(a.threads)
-    ds = WindowDataset.from_directory(a.data, split="test", num_points=a.num_points, stride=a.stride,
-                                      augment=False, seed=a.seed)
+    ds = WindowDataset(load_synthetic(a.data, "test"), num_points=a.num_points, stride=a.stride,
+                       train=False, seed=a.seed)
     if a.max_windows:
         ds = torch.utils.data.Subset(ds, range(min(a.max_windows, len(ds))))
     w = Path(a.weights)
@@ -247,7 +247,7 @@ def main(argv=None) -> None:
         methods["model_without_contacts"] = lambda p, s, g: ablation.forecast_batch(p, s)
     for b in (ZeroVelocity(sk), ConstantVelocity(sk), DampedConstantVelocity(sk)):
         methods[b.name] = lambda p, s, g, b=b: b.forecast_batch(p, s)
-    tags = getattr(getattr(ds, "dataset", ds), "tags", ())
+    tags = getattr(ds, "dataset", ds).behaviour_names or ()
     res = evaluate(ds, methods, sk, batch_size=a.batch_size, tags=tuple(tags),
                    sigma=model.meta.sigma, contact_distance=model.meta.contact_distance)
     out = Path(a.out)

@@ -25,6 +25,7 @@ from torch.utils.data import DataLoader, DistributedSampler
 from .checkpoint import CheckpointMeta, read_checkpoint, save_checkpoint, load_state
 from .contact import contact_maps, nearest_contact_points
 from .contact_net import ContactNet, ContactNetConfig, contact_loss
+from .data.sequence_io import load_synthetic
 from .data.windows import WindowDataset
 from .motion_net import MotionNet, MotionNetConfig, motion_loss
 from .optim import LEARNING_RATES, linear_decay, make_optimizer
@@ -119,9 +120,9 @@ def main(argv=None) -> None:
     if d.main:
         out.mkdir(parents=True, exist_ok=True)
 
-    dataset = WindowDataset.from_directory(args.data, split="train", num_points=args.num_points,
-                                           stride=args.stride, augment=True, seed=args.seed)
-    skeleton = get_skeleton(dataset.skeleton)
+    dataset = WindowDataset(load_synthetic(args.data, "train"), num_points=args.num_points,
+                            stride=args.stride, train=True, seed=args.seed)
+    skeleton = dataset.skeleton
     if args.batch_size % d.world:
         sys.exit(f"--batch-size {args.batch_size} must be divisible by the {d.world} processes")
     per_rank = args.batch_size // d.world

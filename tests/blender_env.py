@@ -31,6 +31,28 @@ _USER_PATH_OVERRIDES = ("BLENDER_USER_CONFIG", "BLENDER_USER_SCRIPTS", "BLENDER_
                         "BLENDER_USER_EXTENSIONS")
 
 
+class RecordingLayout:
+    """Stands in for a UILayout (none exists headless): records what a draw() puts on screen."""
+
+    def __init__(self, lines=None):
+        self.lines = [] if lines is None else lines
+        self.enabled = True
+
+    def label(self, text="", icon='NONE'):
+        self.lines.append(text)
+
+    def prop(self, data, name, **_):
+        self.lines.append(f"prop {name}")
+
+    def operator(self, idname, **_):
+        self.lines.append(idname)
+
+    def box(self, **_):
+        return RecordingLayout(self.lines)
+
+    row = column = box
+
+
 class BlenderError(RuntimeError):
     """Blender's CLI or a Blender process failed; the message carries its output."""
 

@@ -176,3 +176,15 @@ def evaluated_heads(bpy, obj, frame, names=None) -> np.ndarray:
     scene.frame_set(int(whole), subframe=float(frame - whole))
     mw = obj.matrix_world
     return np.array([tuple(mw @ obj.pose.bones[names[j]].head) for j in forecast_rigs.JOINTS])
+
+
+def chosen_weights(blender, folder, num_points):
+    """Small random checkpoints written to `folder` and chosen in the add-on's preferences; a
+    generator for module fixtures (the preferences are reset when it resumes)."""
+    contact, motion = write_checkpoints(folder, num_points=num_points)
+    prefs = blender.bpy.context.preferences.addons[blender.module].preferences
+    prefs.contact_weights, prefs.motion_weights = str(contact), str(motion)
+    yield contact, motion
+    addon = blender.bpy.context.preferences.addons.get(blender.module)
+    if addon is not None:
+        addon.preferences.contact_weights = addon.preferences.motion_weights = ""

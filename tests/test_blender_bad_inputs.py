@@ -11,13 +11,8 @@ from blender_env import run_in_blender
 
 @pytest.fixture(scope="module")
 def weights(blender, tmp_path_factory):
-    contact, motion = bs.write_checkpoints(tmp_path_factory.mktemp("weights"), num_points=128)
-    prefs = blender.bpy.context.preferences.addons[blender.module].preferences
-    prefs.contact_weights, prefs.motion_weights = str(contact), str(motion)
-    yield contact, motion
-    addon = blender.bpy.context.preferences.addons.get(blender.module)
-    if addon is not None:
-        addon.preferences.contact_weights = addon.preferences.motion_weights = ""
+    """Small random checkpoints, chosen in the add-on's preferences."""
+    yield from bs.chosen_weights(blender, tmp_path_factory.mktemp("weights"), num_points=128)
 
 
 @pytest.fixture

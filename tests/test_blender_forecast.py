@@ -9,6 +9,7 @@ import pytest
 
 import blender_scenes as bs
 import forecast_rigs
+from blender_env import RecordingLayout
 
 J = forecast_rigs.JOINTS.index
 
@@ -16,13 +17,7 @@ J = forecast_rigs.JOINTS.index
 @pytest.fixture(scope="module")
 def weights(blender, tmp_path_factory):
     """Small random checkpoints, chosen in the add-on's preferences."""
-    contact, motion = bs.write_checkpoints(tmp_path_factory.mktemp("weights"), num_points=256)
-    prefs = blender.bpy.context.preferences.addons[blender.module].preferences
-    prefs.contact_weights, prefs.motion_weights = str(contact), str(motion)
-    yield contact, motion
-    prefs = blender.bpy.context.preferences.addons.get(blender.module)
-    if prefs is not None:
-        prefs.preferences.contact_weights = prefs.preferences.motion_weights = ""
+    yield from bs.chosen_weights(blender, tmp_path_factory.mktemp("weights"), num_points=256)
 
 
 @pytest.fixture
@@ -350,34 +345,12 @@ def test_the_api_is_importable_without_the_repository_module_name(blender, walk)
     assert len(result.frames) == 10 and "contact_forecast" in sys.modules
 
 
-class _RecordingLayout:
-    """Stands in for a UILayout (none exists headless): records what a draw() puts on screen."""
-
-    def __init__(self, lines=None):
-        self.lines = [] if lines is None else lines
-        self.enabled = True
-
-    def label(self, text="", icon='NONE'):
-        self.lines.append(text)
-
-    def prop(self, data, name, **_):
-        self.lines.append(f"prop {name}")
-
-    def operator(self, idname, **_):
-        self.lines.append(idname)
-
-    def box(self, **_):
-        return _RecordingLayout(self.lines)
-
-    row = column = box
-
-
 def test_the_panel_shows_settings_checkpoint_values_buttons_and_the_last_status(blender, walk):
     from types import SimpleNamespace
 
     bpy = blender.bpy
     bpy.ops.contact_forecast.forecast(armature=walk.name)
-    panel = SimpleNamespace(layout=_RecordingLayout())
+    panel = SimpleNamespace(layout=RecordingLayout())
     bpy.types.VIEW3D_PT_contact_forecast.draw(panel, bpy.context)
     lines = panel.layout.lines
     for expected in ("prop armature", "prop joint_map", "prop contact_distance", "prop frames",

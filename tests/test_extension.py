@@ -8,7 +8,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from blender_env import (REPO_ROOT, bpy_installed, build_extension, manifest, run_in_blender,
+from blender_env import (REPO_ROOT, RecordingLayout, bpy_installed, build_extension, manifest, run_in_blender,
                          validate_extension)
 
 
@@ -96,39 +96,17 @@ def test_addon_imports_the_model_bundled_in_the_extension(blender):
     assert blender.bpy.ops.contact_forecast.check_environment() == {'FINISHED'}
 
 
-class _RecordingLayout:
-    """Stands in for a UILayout (none exists headless): records what a draw() puts on screen."""
-
-    def __init__(self, lines=None):
-        self.lines = [] if lines is None else lines
-        self.enabled = True
-
-    def label(self, text="", icon='NONE'):
-        self.lines.append(text)
-
-    def prop(self, data, name, **_):
-        self.lines.append(f"prop {name}")
-
-    def operator(self, idname, **_):
-        self.lines.append(idname)
-
-    def box(self, **_):
-        return _RecordingLayout(self.lines)
-
-    row = column = box
-
-
 def test_panel_and_preferences_draw_version_torch_status_and_the_forecast_controls(blender, blender_scene):
     bpy = blender.bpy
     version = manifest()["version"]
     torch_line = blender.submodule("contact_forecast_addon.status").torch_status()
     assert torch_line.startswith("PyTorch 2.") and torch_line.endswith(": available")
-    panel = SimpleNamespace(layout=_RecordingLayout())
+    panel = SimpleNamespace(layout=RecordingLayout())
     bpy.types.VIEW3D_PT_contact_forecast.draw(panel, bpy.context)
     assert {"prop armature", "prop joint_map", "contact_forecast.forecast", "contact_forecast.clear",
             "contact_forecast.apply"} <= set(panel.layout.lines)
 
-    prefs = SimpleNamespace(layout=_RecordingLayout(), install_source='LOCAL', install_status="")
+    prefs = SimpleNamespace(layout=RecordingLayout(), install_source='LOCAL', install_status="")
     type(bpy.context.preferences.addons[blender.module].preferences).draw(prefs, bpy.context)
     assert prefs.layout.lines[:2] == [f"Contact Forecast {version}", torch_line]
     assert {"contact_forecast.install_torch", "prop device", "prop motion_weights"} <= set(prefs.layout.lines)

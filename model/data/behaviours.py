@@ -47,7 +47,7 @@ def _walk_channels(seg: Segment):
     return seg
 
 
-def walk_segment(body, gait, scene, state, route, speed, final_yaw, rng, turn_early=0.6):
+def walk_segment(body, gait, scene, state, route, speed, final_yaw, rng, turn_early=0.8):
     seg, end = walk(body, gait, scene, state, route, speed, final_yaw, rng, TAG["walk"], TAG["stairs"],
                     turn_early=turn_early)
     return _walk_channels(seg), end
@@ -174,7 +174,7 @@ def plan_sit(body: Body, gait: Gait, scene: Scene, seat: Seat, rng) -> SitPlan |
 def sit(body: Body, gait: Gait, state: Stance, plan: SitPlan, rng):
     """Lower onto the seat, stay, stand up again; feet planted throughout."""
     k = body.height / 1.7
-    t_down, t_hold, t_up = (int(rng.uniform(*r) * FPS) for r in ((0.9, 1.6), (2.0, 6.0), (0.9, 1.5)))
+    t_down, t_hold, t_up = (int(rng.uniform(*r) * FPS) for r in ((0.9, 1.6), (2.5, 7.0), (0.9, 1.5)))
     n = t_down + t_hold + t_up
     ch, amps = standing_channels(gait, n)
     p0, p1 = state.pelvis.copy(), plan.seated
@@ -302,7 +302,7 @@ def plan_touch(body: Body, gait: Gait, scene: Scene, spot: TouchSpot, rng) -> To
 
 def touch(body: Body, gait: Gait, state: Stance, plan: TouchPlan, rng):
     """Reach to the spot, rest the hand (leaning on it a little), let go."""
-    t_reach, t_hold, t_rel = (int(rng.uniform(*r) * FPS) for r in ((0.5, 0.9), (1.5, 5.0), (0.45, 0.8)))
+    t_reach, t_hold, t_rel = (int(rng.uniform(*r) * FPS) for r in ((0.5, 0.9), (2.0, 5.5), (0.45, 0.8)))
     n = t_reach + t_hold + t_rel
     ch, amps = standing_channels(gait, n)
     t = np.arange(n, dtype=float)
@@ -395,7 +395,7 @@ def step_up(body: Body, gait: Gait, scene: Scene, state: Stance, plan: StepPlan,
     up_state = Stance(pelvis=pelvis[-1].copy(), yaw=state.yaw, level=state.level, feet=feet, exit=state.exit)
     out.append((seg, up_state))
     # A moment up there.
-    hold, st2 = idle(body, gait, up_state, rng, rng.uniform(1.2, 3.5))
+    hold, st2 = idle(body, gait, up_state, rng, rng.uniform(1.5, 4.0))
     hold.tag[:] = TAG["step_up"]
     out.append((hold, st2))
     cur = st2

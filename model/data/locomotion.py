@@ -163,7 +163,7 @@ def _snap(body, side, fl: Flight, up: bool, ankle_xy, k_feet, step_to, toe_out):
 
 def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, speed: float,
          final_yaw: float | None, rng: np.random.Generator, tag_walk: int, tag_stairs: int,
-         turn_early: float = 0.6) -> tuple[Segment, Stance]:
+         turn_early: float = 0.8) -> tuple[Segment, Stance]:
     """Walk the route from `state` (standing) to its end, then face final_yaw, and stop.
     `turn_early`: fraction of the final turn made while still moving (backing up to a seat)."""
     stair_speed = min([fl.run * gait.stair_cadence * (0.5 if gait.step_to else 1.0)
@@ -176,7 +176,7 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
     d1 = wrap(final_yaw - (route.heading[-1] if moving else state.yaw)) if final_yaw is not None else 0.0
     t_turn0 = (abs(d0) / gait.turn_rate + 0.3) * FPS if abs(d0) > 0.5 else 0.5 * FPS
     t_turn1 = (abs(d1) / gait.turn_rate + 0.3) * FPS if abs(d1) > 0.5 else 0.5 * FPS
-    t_walk = int(0.25 * t_turn0) if abs(d0) > 0.5 else 0
+    t_walk = int(0.1 * t_turn0) if abs(d0) > 0.5 else 0
     t1_start = max(t_walk + len(s_move) - turn_early * t_turn1, 0.0)
     n_root = int(max(t_walk + len(s_move), t1_start + t_turn1)) + 1
     n_max = n_root + int(4 * FPS)

@@ -128,11 +128,11 @@ def _start_at_activity(body, gait, scene, rng, kind, next_kind=None):
     return None
 
 
-MAX_ROUTE = 6.0      # metres; longer routes are declined for a nearer target when one exists
+MAX_ROUTE = 4.5      # metres; longer routes are declined for a nearer target when one exists
 
 
 def _walk_to(tl: Timeline, body, gait, scene, rng, level, goal_xy, final_xy, final_yaw, via=None,
-             turn_early=0.6, max_length=MAX_ROUTE) -> bool:
+             turn_early=0.8, max_length=MAX_ROUTE) -> bool:
     st = tl.state
     route = plan_route(scene, st.pelvis[:2], st.level, goal_xy, level, rng, via=via, exit_xy=st.exit,
                        final_xy=final_xy)
@@ -163,7 +163,7 @@ def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng, reach: float 
     level = int(rng.choice(other)) if other and (rng.random() < 0.3 or st.level not in levels) else st.level
     blend = lambda: int(rng.integers(9, 16))            # noqa: E731  0.3-0.5 s
     if kind == "idle":
-        seg, end = idle(body, gait, st, rng, rng.uniform(1.5, 4.5))
+        seg, end = idle(body, gait, st, rng, rng.uniform(2.0, 5.0))
         tl.add(seg, end, blend())
         return True
     if kind == "stairs":
@@ -320,7 +320,7 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
     while tl.n < int(frames * 3.0):
         kind = next_kind()
         featured = kind in chosen
-        if _try_activity(tl, kind, body, gait, scene, rng, 9.0 if featured else MAX_ROUTE,
+        if _try_activity(tl, kind, body, gait, scene, rng, 7.0 if featured else MAX_ROUTE,
                          0.45 if featured else 0.15):
             failures = 0
             continue

@@ -1,0 +1,112 @@
+"""Plausibility of the synthetic world (issue 3, §2-3): checked on generated motions."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from model.data.character import sample_body
+from model.data.scenes import FLOOR, WALKABLE, points_in_boxes, surface_height
+from model.data.synthetic import SyntheticConfig, generate_motion, generate_sequence
+from model.data.timeline import TAGS
+from model.skeleton import SMPLX22, bone_lengths
+
+FEET = [SMPLX22.index(n) for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]
+CONFIG = SyntheticConfig(seed=11)
+COUNT = 45          # sequences: enough for the coverage statistics, ~10 s to make
+
+
+@pytest.fixture(scope="module")
+def motions():
+    """(scene, body, motion) of the first COUNT sequences of a data set."""
+    return [generate_motion(i, CONFIG)[:3] for i in range(COUNT)]
+
+
+def test_stance_feet_move_at_most_1_mm_per_frame(motions):
+    stance_frames = 0
+    for _, _, m in motions:
+        held = m.contact[1:, FEET] & m.contact[:-1, FEET]
+        step = np.linalg.norm(np.diff(m.joints[:, FEET], axis=0), axis=-1)
+        assert step[held].max(initial=0.0) <= 1e-3
+        stance_frames += held.any(1).sum()
+    # ...and feet really are labelled planted most of the time (the test is not vacuous).
+    assert stance_frames > 0.8 * sum(len(m.joints) for _, _, m in motions)
+
+
+def test_ankles_and_feet_stay_above_the_floor_or_tread_under_them(motions):
+    for scene, _, m in motions:
+        walkable = scene.boxes[np.isin(scene.kind, WALKABLE)]
+        for names, least in ((("left_ankle", "right_ankle"), 0.04), (("left_foot", "right_foot"), 0.01)):
+            for name in names:
+                p = m.joints[:, SMPLX22.index(name)]
+                above = p[:, 2] - surface_height(walkable, p[:, :2], p[:, 2])
+                assert above.min() >= least, (scene.scene_id, name, above.min())
+
+
+def test_no_joint_is_inside_furniture_walls_or_steps_unless_touching_there(motions):
+    for scene, _, m in motions:
+        solids = scene.boxes[scene.kind != FLOOR]
+        inside = points_in_boxes(m.joints.reshape(-1, 3), solids).reshape(m.joints.shape[:2])
+        assert not (inside & ~m.contact).any(), scene.scene_id
+        # A joint at its contact rests on the surface, it does not sink in.
+        assert not inside.any()
+
+
+def test_bone_lengths_vary_by_less_than_1_mm(motions):
+    for _, _, m in motions:
+        lengths = bone_lengths(m.joints, SMPLX22)
+        assert np.ptp(lengths, axis=0).max() < 1e-3
+
+
+def test_joint_speeds_stay_under_6_m_per_s(motions):
+    for _, _, m in motions:
+        assert np.linalg.norm(np.diff(m.joints, axis=0), axis=-1).max() * 30 < 6.0
+
+
+def test_99th_percentile_of_joint_acceleration_is_under_50_m_per_s2(motions):
+    acc = np.concatenate([np.linalg.norm(m.joints[2:] - 2 * m.joints[1:-1] + m.joints[:-2], axis=-1).ravel()
+                          for _, _, m in motions]) * 30 ** 2
+    assert np.percentile(acc, 99) < 50.0
+
+
+def test_every_behaviour_covers_15_percent_of_the_90_frame_windows(motions):
+    covered = np.zeros(len(TAGS))
+    windows = 0
+    for _, _, m in motions:
+        for s in range(0, len(m.tag) - 90 + 1, 5):
+            covered += np.bincount(m.tag[s:s + 90], minlength=len(TAGS)) >= 10   # 1/3 s of it
+            windows += 1
+    share = dict(zip(TAGS, covered / windows))
+    assert min(share.values()) >= 0.15, share
+
+
+def test_walking_speeds_span_slow_to_brisk(motions):
+    walk = TAGS.index("walk")
+    top = []
+    for _, _, m in motions:
+        v = np.linalg.norm(np.diff(m.joints[:, 0, :2], axis=0), axis=1) * 30
+        on = m.tag[1:] == walk
+        if on.any():
+            top.append(v[on].max())
+    assert min(top) < 0.9 and max(top) > 1.5 and max(top) < 1.95
+
+
+def test_bodies_vary_in_stature_and_proportions():
+    rng = np.random.default_rng(0)
+    bodies = [sample_body(rng) for _ in range(300)]
+    heights = np.array([b.height for b in bodies])
+    assert heights.min() >= 1.5 and heights.max() <= 1.95 and np.ptp(heights) > 0.4
+    legs = np.array([b.leg_length.mean() / b.height for b in bodies])
+    arms = np.array([b.arm_length.mean() / b.height for b in bodies])
+    assert np.ptp(legs) > 0.04 and np.ptp(arms) > 0.04
+
+
+def test_contact_labels_point_at_scene_points_close_to_the_joint():
+    seq = generate_sequence(1, CONFIG)
+    c = seq.contact_joint_point
+    f, j = np.nonzero(c >= 0)
+    assert len(f) > seq.frames                   # feet, at least, touch the ground
+    d = np.linalg.norm(seq.joints[f, j] - seq.scene_points[c[f, j]], axis=-1)
+    # Within the paper's 0.3 m contact distance (an ankle sits 6-11 cm over its floor point).
+    assert d.max() < 0.3
+    feet = np.isin(j, FEET)
+    assert np.abs(seq.scene_points[c[f, j]][feet, 2] - seq.joints[f[feet], j[feet], 2]).max() < 0.12
