@@ -12,19 +12,18 @@ import argparse
 import csv
 import json
 import math
-import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
-import torch.distributed as dist
 from torch.utils.data import DataLoader, DistributedSampler
 
 from .checkpoint import CheckpointMeta, read_checkpoint, save_checkpoint, load_state
 from .contact import contact_maps, nearest_contact_points
 from .contact_net import ContactNet, ContactNetConfig, contact_loss
+from .distributed import Distributed, convert_batchnorm
 from .data.sequence_io import load_synthetic
 from .data.windows import WindowDataset
 from .motion_net import MotionNet, MotionNetConfig, motion_loss
@@ -52,30 +51,6 @@ def parse_args(argv=None):
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--no-progress", action="store_true")
     return ap.parse_args(argv)
-
-
-class Distributed:
-    """Process-group setup under torchrun; a no-op in a single process."""
-
-    def __init__(self):
-        self.world = int(os.environ.get("WORLD_SIZE", "1"))
-        self.rank = int(os.environ.get("RANK", "0"))
-        self.local_rank = int(os.environ.get("LOCAL_RANK", "0"))
-        if torch.cuda.is_available():
-            self.device = torch.device("cuda", self.local_rank)
-            torch.cuda.set_device(self.device)
-        else:
-            self.device = torch.device("cpu")
-        if self.world > 1:
-            dist.init_process_group("nccl" if self.device.type == "cuda" else "gloo")
-
-    @property
-    def main(self) -> bool:
-        return self.rank == 0
-
-    def close(self):
-        if self.world > 1:
-            dist.destroy_process_group()
 
 
 def build(args, skeleton):
@@ -126,17 +101,19 @@ def main(argv=None) -> None:
     if args.batch_size % d.world:
         sys.exit(f"--batch-size {args.batch_size} must be divisible by the {d.world} processes")
     per_rank = args.batch_size // d.world
+    # One sampler for one process or many: rank r of W takes every W-th index of the same seeded
+    # permutation, so W processes see exactly the global batches that one process would.
     sampler = DistributedSampler(dataset, num_replicas=d.world, rank=d.rank, shuffle=True,
-                                 seed=args.seed, drop_last=True) if d.world > 1 else None
-    gen = torch.Generator().manual_seed(args.seed)
-    loader = DataLoader(dataset, batch_size=per_rank, shuffle=sampler is None, sampler=sampler,
-                        drop_last=True, num_workers=args.workers, generator=gen,
-                        persistent_workers=args.workers > 0)
+                                 seed=args.seed, drop_last=True)
+    loader = DataLoader(dataset, batch_size=per_rank, sampler=sampler, drop_last=True,
+                        num_workers=args.workers, persistent_workers=args.workers > 0)
 
     net, cfg = build(args, skeleton)
     net.to(d.device)
-    if d.world > 1 and d.device.type == "cuda":
-        net = torch.nn.SyncBatchNorm.convert_sync_batchnorm(net)
+    if d.world > 1:
+        # Statistics of the global batch: torch's SyncBatchNorm on CUDA, ours on any other backend.
+        net = (torch.nn.SyncBatchNorm.convert_sync_batchnorm(net) if d.device.type == "cuda"
+               else convert_batchnorm(net))
     model = torch.nn.parallel.DistributedDataParallel(
         net, device_ids=[d.device] if d.device.type == "cuda" else None) if d.world > 1 else net
     opt = make_optimizer(net, args.stage, lr=args.lr)
@@ -167,8 +144,7 @@ def main(argv=None) -> None:
     t_start = time.time()
     done = False
     for epoch in range(start_epoch, args.epochs):
-        if sampler is not None:
-            sampler.set_epoch(epoch)
+        sampler.set_epoch(epoch)
         dataset.set_epoch(epoch)
         model.train()
         bar = None

@@ -87,6 +87,7 @@ class Segment:
     plants: list                # new Plants (local times)
     seat: np.ndarray | None = None      # [n] bool: pelvis on the seat
     seat_point: np.ndarray | None = None  # [3]
+    final_turn: int = 0                 # walks: first frame of the closing turn (n when none)
     hands: np.ndarray | None = None     # [n, 2] bool: wrist on its surface
     hand_points: np.ndarray | None = None  # [2, 3]
 
@@ -335,6 +336,7 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
     z = ground_ref + body.pelvis_height - 0.012 * env - 0.03 * stair_w
     seg = Segment(n=n, pelvis=np.concatenate([pelvis_xy, z[:, None]], 1), yaw=yaw, channels=ch, amps=amps,
                   tag=np.where(stairs_n, tag_stairs, tag_walk), lifts=lifts, plants=plants)
+    seg.final_turn = int(min(t1_start, n)) if abs(d1) > 0.5 else n
     end = Stance(pelvis=seg.pelvis[-1].copy(), yaw=float(yaw[-1]),
                  level=scene.level_at(np.r_[pelvis_xy[-1], ground_ref[-1] + 0.01]), feet=feet)
     return seg, end

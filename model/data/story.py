@@ -132,7 +132,9 @@ MAX_ROUTE = 4.5      # metres; longer routes are declined for a nearer target wh
 
 
 def _walk_to(tl: Timeline, body, gait, scene, rng, level, goal_xy, final_xy, final_yaw, via=None,
-             turn_early=0.8, max_length=MAX_ROUTE) -> bool:
+             turn_early=0.8, max_length=MAX_ROUTE, turn_tag: int | None = None) -> bool:
+    """Walk to goal (then final) on `level`. `turn_tag`: label the closing turn with this
+    behaviour instead (turning to sit is the start of sitting down)."""
     st = tl.state
     route = plan_route(scene, st.pelvis[:2], st.level, goal_xy, level, rng, via=via, exit_xy=st.exit,
                        final_xy=final_xy)
@@ -140,6 +142,8 @@ def _walk_to(tl: Timeline, body, gait, scene, rng, level, goal_xy, final_xy, fin
         return False
     speed = 0.5 + 1.3 * float(rng.random()) ** 0.5       # 0.5-1.8 m/s, mean ~1.37 (preferred ~1.3)
     seg, end = walk_segment(body, gait, scene, st, route, speed, final_yaw, rng, turn_early)
+    if turn_tag is not None:
+        seg.tag[seg.final_turn:] = turn_tag
     end.level = level
     end.exit = goal_xy if final_xy is not None else None
     tl.add(seg, end, blend=int(rng.integers(9, 16)))
@@ -207,7 +211,7 @@ def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng, reach: float 
                 continue
             # Turn while still walking in: the last steps back up to the seat, knees away from it.
             if _walk_to(tl, body, gait, scene, rng, level, approach, plan.stand_xy, plan.seat.yaw,
-                        turn_early=0.9, max_length=max(reach, 9.0)):
+                        turn_early=0.9, max_length=max(reach, 9.0), turn_tag=TAG["sit"]):
                 for _ in range(1 + (rng.random() < repeat)):     # sometimes sit down again
                     seg, end = sit(body, gait, tl.state, plan, rng)
                     tl.add(seg, end, blend())
@@ -223,9 +227,6 @@ def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng, reach: float 
             if _walk_to(tl, body, gait, scene, rng, level, approach, plan.stand_xy, plan.yaw, max_length=reach):
                 for _ in range(1 + (rng.random() < repeat)):     # sometimes touch again
                     seg, end = touch(body, gait, tl.state, plan, rng)
-                    tl.add(seg, end, blend())
-                if rng.random() < 0.3:
-                    seg, end = idle(body, gait, tl.state, rng, rng.uniform(0.8, 2.5))
                     tl.add(seg, end, blend())
                 return True
         return False
@@ -286,7 +287,7 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
     agenda = list(chosen)
     feature = chosen[0] if chosen else None
 
-    def next_kind():
+    def refill():
         if not agenda:
             # Stairs twice (a flight is over in a couple of seconds); seats and touches are the
             # likeliest to be out of reach, so they come up more often, as do step-ups.
@@ -295,7 +296,24 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
             agenda.extend(str(k) for k in rng.permutation(kinds))
             if rng.random() < 0.3:
                 agenda.insert(int(rng.integers(0, len(agenda) + 1)), "wander")
+
+    def next_kind():
+        refill()
         return agenda.pop(0)
+
+    def nearest_next():
+        """Of the next three on the agenda, the one whose nearest place is closest (short walks
+        between activities, as in life)."""
+        refill()
+        here = tl.state.pelvis[:2]
+        best, best_d = 0, np.inf
+        for j, kind in enumerate(agenda[:3]):
+            places = _places(scene, kind)
+            d = 0.0 if kind in ("idle", "wander") else (
+                np.linalg.norm(places - here, axis=1).min() if len(places) else np.inf)
+            if d + rng.uniform(0, 1.0) < best_d:
+                best, best_d = j, d
+        return agenda.pop(best)
 
     start = None
     first = next_kind()
@@ -306,7 +324,7 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
     if start is None:
         agenda.insert(0, first)
         tl = Timeline(body, scene, standing_start(body, gait, scene, rng))
-        if rng.random() < 0.4:
+        if rng.random() < 0.2:
             seg, end = idle(body, gait, tl.state, rng, rng.uniform(0.5, 2.0))
             tl.add(seg, end)
     else:
@@ -318,7 +336,7 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
     failures = 0
     # Act for longer than needed, then keep the stretch richest in activity.
     while tl.n < int(frames * 3.0):
-        kind = next_kind()
+        kind = nearest_next()
         featured = kind in chosen
         if _try_activity(tl, kind, body, gait, scene, rng, 7.0 if featured else MAX_ROUTE,
                          0.45 if featured else 0.15):

@@ -1,0 +1,93 @@
+"""Training runs end to end: checkpoints, logs, resume, and several processes matching one."""
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from model.checkpoint import read_checkpoint
+from model.data.synthetic import SyntheticConfig, generate_dataset
+from model.motion_net import MotionNet, MotionNetConfig, motion_loss
+from model.skeleton import to_model_pose
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    out = tmp_path_factory.mktemp("synthetic")
+    generate_dataset(out, SyntheticConfig(sequences=2, test_every=1000, min_seconds=6, max_seconds=6),
+                     workers=1, progress=False)
+    return out
+
+
+def _train(data, out, *extra, processes=1):
+    args = ["-m", "model.train", "--data", str(data), "--out", str(out), "--no-progress",
+            "--num-points", "256", *extra]
+    launcher = [] if processes == 1 else ["-m", "torch.distributed.run", "--standalone",
+                                          f"--nproc_per_node={processes}"]
+    r = subprocess.run([sys.executable, *launcher, *args], cwd=REPO, capture_output=True, text=True,
+                       timeout=600, env=dict(os.environ, PYTHONPATH=str(REPO)))
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-4000:]
+    return r
+
+
+def test_training_writes_a_checkpoint_and_a_log_and_resumes(data, tmp_path):
+    _train(data, tmp_path, "--stage", "motion", "--epochs", "1", "--batch-size", "8", "--max-steps", "4")
+    tensors, meta = read_checkpoint(tmp_path / "motion.safetensors")
+    assert meta.stage == "motion" and meta.extra["epoch"] == 0 and meta.extra["steps"] == 4
+    r = _train(data, tmp_path, "--stage", "motion", "--epochs", "2", "--batch-size", "8",
+               "--max-steps", "8", "--resume")
+    assert "resumed motion after epoch 1" in r.stdout
+    _, meta = read_checkpoint(tmp_path / "motion.safetensors")
+    assert meta.extra["epoch"] == 1 and meta.extra["steps"] == 8
+    rows = list(csv.DictReader(open(tmp_path / "motion_log.csv")))
+    assert [int(r["epoch"]) for r in rows] == [0, 1]
+
+
+def test_the_contact_stage_trains_and_the_ablation_has_its_own_files(data, tmp_path):
+    _train(data, tmp_path, "--stage", "contact", "--epochs", "1", "--batch-size", "2", "--max-steps", "2")
+    _train(data, tmp_path, "--stage", "motion", "--no-contact", "--epochs", "1", "--batch-size", "4",
+           "--max-steps", "2")
+    _, cmeta = read_checkpoint(tmp_path / "contact.safetensors")
+    _, mmeta = read_checkpoint(tmp_path / "motion_nocontact.safetensors")
+    assert cmeta.stage == "contact" and mmeta.config["use_contact"] is False
+
+
+def _parameters_the_loss_ignores() -> set[str]:
+    """Biases of the layers just before a batch norm: it subtracts them again, so their gradient is
+    rounding noise, which Adam's normalisation turns into steps of ±lr in any run."""
+    torch.manual_seed(0)
+    net = MotionNet(MotionNetConfig.lite()).double()
+    joints = torch.randn(4, 90, 22, 3, dtype=torch.float64).cumsum(1) * 0.02
+    cont = torch.rand(4, 60, 22, 4, dtype=torch.float64)
+    y, root = net(to_model_pose(joints[:, :30], 0), cont)
+    motion_loss(y, root, joints, cont, net.config)["loss"].backward()
+    return {n for n, p in net.named_parameters() if float(p.grad.abs().max()) < 1e-12}
+
+
+def test_two_gloo_processes_train_the_same_weights_as_one_process(data, tmp_path):
+    common = ("--stage", "motion", "--epochs", "1", "--batch-size", "8", "--threads", "1")
+    _train(data, tmp_path / "one", *common, "--max-steps", "3")
+    _train(data, tmp_path / "two", *common, "--max-steps", "3", processes=2)
+    _train(data, tmp_path / "short", *common, "--max-steps", "1")
+    a, _ = read_checkpoint(tmp_path / "one" / "motion.safetensors")
+    b, _ = read_checkpoint(tmp_path / "two" / "motion.safetensors")
+    c, _ = read_checkpoint(tmp_path / "short" / "motion.safetensors")
+    ignored = _parameters_the_loss_ignores()
+    assert ignored and all(k.endswith(".bias") for k in ignored)
+    # running means follow those biases; running variances do not, and are the global batch's
+    # in both runs (per-process statistics would differ)
+    keys = [k for k in a if k not in ignored and not k.endswith("running_mean")]
+    assert any(k.endswith("running_var") for k in keys)
+    # Mean absolute difference over all compared weights: Adam still turns the rounding noise of
+    # a few near-zero gradients into small steps, so single elements may differ by ~1e-4.
+    def diff(x, y):
+        d = torch.cat([(x[k].double() - y[k].double()).abs().ravel() for k in keys])
+        return float(d.mean())
+    assert a.keys() == b.keys()
+    assert diff(a, b) < 2e-6, diff(a, b)
+    assert diff(a, c) > 1e-4, diff(a, c)      # the two extra steps did change the weights
