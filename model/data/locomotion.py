@@ -197,7 +197,8 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
     omega = np.gradient(yaw) * FPS
     on_stairs = np.zeros(n_max, bool)
     for s0, s1, fl, up in route.stairs:
-        on_stairs |= (s >= s0) & (s <= s1)        # the flight and the steps onto / off it
+        # The flight and the approach to / exit from it (steps are adjusted, eyes down).
+        on_stairs |= (s >= s0 - 0.6) & (s <= s1 + 0.6)
 
     # Cadence: steps lengthen with speed (and stature); turning in place still needs steps.
     step_len = gait.step_scale * body.height * np.clip(vel / 1.3, 0.05, 2.0) ** 0.55

@@ -97,7 +97,7 @@ def _start_at_activity(body, gait, scene, rng, kind, next_kind=None):
                 st = _stance_at(body, gait, scene, plan.seat.level, plan.stand_xy, plan.seat.yaw)
                 st.exit = plan.stand_xy + direction(plan.seat.yaw) * 0.7
                 return st, lambda tl: [sit(body, gait, tl.state, plan, rng)] + (
-                    [sit(body, gait, replace(tl.state, pelvis=st.pelvis.copy()), plan, rng)] if rng.random() < 0.45 else [])
+                    [sit(body, gait, replace(tl.state, pelvis=st.pelvis.copy()), plan, rng)] if rng.random() < 0.6 else [])
     elif kind == "touch":
         for i in _order_near(rng, _places(scene, "touch"), near)[:5]:
             plan = plan_touch(body, gait, scene, scene.touches[i], rng)
@@ -105,7 +105,7 @@ def _start_at_activity(body, gait, scene, rng, kind, next_kind=None):
                 st = _stance_at(body, gait, scene, plan.spot.level, plan.stand_xy, plan.yaw)
                 st.exit = plan.stand_xy + plan.spot.side * 0.5
                 return st, lambda tl: [touch(body, gait, tl.state, plan, rng)] + (
-                    [touch(body, gait, replace(tl.state, pelvis=st.pelvis.copy()), plan, rng)] if rng.random() < 0.45 else [])
+                    [touch(body, gait, replace(tl.state, pelvis=st.pelvis.copy()), plan, rng)] if rng.random() < 0.6 else [])
     elif kind == "stairs" and scene.flights:
         # A little way before either end of a flight, facing roughly towards it.
         k = int(_order_near(rng, _places(scene, "stairs"), near)[0])
@@ -124,7 +124,12 @@ def _start_at_activity(body, gait, scene, rng, kind, next_kind=None):
             if plan is not None and scene.is_free(plan.step.level, plan.stand_xy + plan.step.normal * 0.55):
                 st = _stance_at(body, gait, scene, plan.step.level, plan.stand_xy, plan.yaw)
                 st.exit = plan.stand_xy + plan.step.normal * 0.55
-                return st, lambda tl: step_up(body, gait, scene, tl.state, plan, rng)
+                def perform(tl):
+                    out = step_up(body, gait, scene, tl.state, plan, rng)
+                    if not plan.turn and rng.random() < 0.6:      # back where it started: again
+                        out += step_up(body, gait, scene, out[-1][1], plan, rng)
+                    return out
+                return st, perform
     return None
 
 
@@ -167,29 +172,35 @@ def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng, reach: float 
     level = int(rng.choice(other)) if other and (rng.random() < 0.3 or st.level not in levels) else st.level
     blend = lambda: int(rng.integers(9, 16))            # noqa: E731  0.3-0.5 s
     if kind == "idle":
-        seg, end = idle(body, gait, st, rng, rng.uniform(2.0, 5.0))
+        seg, end = idle(body, gait, st, rng, rng.uniform(1.2, 3.5))
         tl.add(seg, end, blend())
         return True
     if kind == "stairs":
-        # Up or down the nearest flight, to a free spot a little past its far end.
+        # Up or down a flight to a free spot a little past its far end; sometimes back again.
         flights = [f for f in scene.flights if st.level in (f.lower, f.upper)]
         if not flights:
             return False
         fl = flights[int(rng.integers(0, len(flights)))]
-        up = st.level == fl.lower
-        target_level = fl.upper if up else fl.lower
-        travel = fl.axis if up else -fl.axis
-        far = fl.landing(up)
-        # A free spot past the far end, ahead of the flight rather than behind it.
-        cells = (np.argwhere(scene.levels[target_level].free) + 0.5) * 0.05
-        rel = cells - far
-        dist = np.linalg.norm(rel, axis=1)
-        ok = (dist > 0.4) & (dist < 2.2) & (rel @ travel > 0.2 * dist)
-        if not ok.any():
-            return False
-        goal = cells[rng.choice(np.nonzero(ok)[0])]
-        return _walk_to(tl, body, gait, scene, rng, target_level, goal, None, None,
-                        max_length=max(reach, 12.0))
+        for leg in range(2):
+            up = tl.state.level == fl.lower
+            target_level = fl.upper if up else fl.lower
+            travel = fl.axis if up else -fl.axis
+            far = fl.landing(up)
+            cells = (np.argwhere(scene.levels[target_level].free) + 0.5) * 0.05
+            rel = cells - far
+            dist = np.linalg.norm(rel, axis=1)
+            ok = (dist > 0.4) & (dist < 2.2) & (rel @ travel > 0.2 * dist)
+            if not ok.any():
+                return leg > 0
+            goal = cells[rng.choice(np.nonzero(ok)[0])]
+            if not _walk_to(tl, body, gait, scene, rng, target_level, goal, None, None,
+                            max_length=max(reach, 12.0)):
+                return leg > 0
+            if leg == 1 or rng.random() > max(repeat, 0.4):
+                return True
+            seg, end = idle(body, gait, tl.state, rng, rng.uniform(0.4, 1.5))
+            tl.add(seg, end, blend())
+        return True
     if kind == "wander":
         goal = _random_free(scene, level, rng)
         if goal is None or (level == st.level and not 1.2 < np.linalg.norm(goal - st.pelvis[:2]) < 5.0):
@@ -261,12 +272,12 @@ def features_for(index: int) -> tuple[str, ...]:
     return combos[index % len(combos)]
 
 
-# All 10 ways to pick three of the five, each kind in 6 of them; step-ups and stairs (the
-# hardest to fit in) lead most often.
-_COMBOS = (("step", "sit", "touch"), ("stairs", "idle", "sit"), ("step", "touch", "stairs"),
-           ("sit", "idle", "touch"), ("stairs", "step", "idle"), ("touch", "stairs", "sit"),
-           ("step", "idle", "stairs"), ("idle", "touch", "step"), ("stairs", "sit", "step"),
-           ("sit", "touch", "idle"))
+# All 10 ways to pick three of the five, each kind in 6 of them. The first one opens the
+# sequence (so it is nearly always kept): the kinds that are hardest to fit in lead most often.
+_COMBOS = (("touch", "sit", "step"), ("touch", "sit", "stairs"), ("sit", "touch", "idle"),
+           ("step", "sit", "stairs"), ("step", "sit", "idle"), ("sit", "stairs", "idle"),
+           ("touch", "step", "stairs"), ("step", "touch", "idle"), ("stairs", "touch", "idle"),
+           ("idle", "step", "stairs"))
 
 
 def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: int,
@@ -339,7 +350,7 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
         kind = nearest_next()
         featured = kind in chosen
         if _try_activity(tl, kind, body, gait, scene, rng, 7.0 if featured else MAX_ROUTE,
-                         0.45 if featured else 0.15):
+                         0.6 if featured else 0.15):
             failures = 0
             continue
         failures += 1
@@ -355,22 +366,18 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
 
 
 def _richest_start(tag: np.ndarray, frames: int, featured=()) -> int:
-    """Start frame of the `frames`-long stretch to keep: one holding (some of) every featured
-    kind that happened, if there is one, and among those the one with the most activity; the
-    score is concave in each kind's frame count, so several kinds beat one long sit."""
+    """Start frame of the `frames`-long stretch to keep: the one holding the most featured kinds
+    (at least 20 frames of each, or all of it when shorter), then the most activity; the score is
+    concave in each kind's frame count, so several kinds beat one long sit."""
     names = [k for k in TAGS if k != "walk"]
     onehot = np.stack([tag == TAG[k] for k in names], 1).astype(float)
     cum = np.concatenate([np.zeros((1, len(names))), np.cumsum(onehot, 0)])
     starts = np.arange(0, len(tag) - frames + 1, 10)
     counts = cum[starts + frames] - cum[starts]                       # [S, kinds]
     score = np.sqrt(np.minimum(counts, 150)).sum(1)
-    for f in featured:                      # featured kinds: the more of them the better
-        score = score + np.minimum(counts[:, names.index(f)], 240) / 20.0
-    for k in range(len(featured), 0, -1):
-        need = [names.index(f) for f in featured[:k]]
-        ok = np.all(counts[:, need] >= np.minimum(30, onehot[:, need].sum(0)), 1) & np.all(
-            onehot[:, need].sum(0) > 0)
-        if ok.any():
-            score = np.where(ok, score, -1.0)
-            break
+    if featured:
+        need = [names.index(f) for f in featured]
+        total = onehot[:, need].sum(0)
+        held = ((counts[:, need] >= np.minimum(20, total)) & (total > 0)).sum(1)
+        score = score + 1000.0 * held + np.minimum(counts[:, need], 120).sum(1) / 20.0   # long kinds no better
     return int(starts[int(np.argmax(score))])
