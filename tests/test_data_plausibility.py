@@ -11,13 +11,13 @@ from model.data.timeline import TAGS
 from model.skeleton import SMPLX22, bone_lengths
 
 FEET = [SMPLX22.index(n) for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]
-CONFIG = SyntheticConfig(seed=11)
-COUNT = 45          # sequences: enough for the coverage statistics, ~10 s to make
+CONFIG = SyntheticConfig()          # the default data set (seed 0)
+COUNT = 60          # its first sequences: enough for the coverage statistics, ~17 s to make
 
 
 @pytest.fixture(scope="module")
 def motions():
-    """(scene, body, motion) of the first COUNT sequences of a data set."""
+    """(scene, body, motion) of the first COUNT sequences of the default data set."""
     return [generate_motion(i, CONFIG)[:3] for i in range(COUNT)]
 
 

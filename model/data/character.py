@@ -109,9 +109,7 @@ def sample_body(rng: np.random.Generator, height: float | None = None) -> Body:
     if height is None:
         height = float(rng.uniform(1.5, 1.95))
     off = _template()
-    scale = lambda lo, hi: rng.uniform(lo, hi)                       # noqa: E731
-    legs, torso, arms, neck = scale(0.95, 1.05), scale(0.95, 1.05), scale(0.95, 1.05), scale(0.95, 1.05)
-    shoulders, hips = scale(0.95, 1.05), scale(0.95, 1.05)
+    legs, torso, arms, neck, shoulders, hips = rng.uniform(0.95, 1.05, 6)     # +-5 % per group
     off[np.r_[KNEE, ANKLE]] *= legs
     off[[SPINE1, SPINE2, SPINE3]] *= torso
     off[[NECK, HEAD]] *= neck

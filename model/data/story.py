@@ -172,7 +172,7 @@ def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng, reach: float 
     level = int(rng.choice(other)) if other and (rng.random() < 0.3 or st.level not in levels) else st.level
     blend = lambda: int(rng.integers(9, 16))            # noqa: E731  0.3-0.5 s
     if kind == "idle":
-        seg, end = idle(body, gait, st, rng, rng.uniform(1.2, 3.5))
+        seg, end = idle(body, gait, st, rng, rng.uniform(1.2, 3.0))
         tl.add(seg, end, blend())
         return True
     if kind == "stairs":
@@ -198,7 +198,7 @@ def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng, reach: float 
                 return leg > 0
             if leg == 1 or rng.random() > max(repeat, 0.4):
                 return True
-            seg, end = idle(body, gait, tl.state, rng, rng.uniform(0.4, 1.5))
+            seg, end = idle(body, gait, tl.state, rng, rng.uniform(0.3, 1.0))
             tl.add(seg, end, blend())
         return True
     if kind == "wander":
@@ -272,12 +272,13 @@ def features_for(index: int) -> tuple[str, ...]:
     return combos[index % len(combos)]
 
 
-# All 10 ways to pick three of the five, each kind in 6 of them. The first one opens the
-# sequence (so it is nearly always kept): the kinds that are hardest to fit in lead most often.
-_COMBOS = (("touch", "sit", "step"), ("touch", "sit", "stairs"), ("sit", "touch", "idle"),
-           ("step", "sit", "stairs"), ("step", "sit", "idle"), ("sit", "stairs", "idle"),
+# All 10 ways to pick three of the five, each kind in 6 of them. The first opens the sequence
+# and is nearly always kept, the third is the likeliest to be cropped: the kinds hardest to fit
+# in come first, sitting and idling (long, easy) last.
+_COMBOS = (("touch", "step", "sit"), ("touch", "stairs", "sit"), ("sit", "touch", "idle"),
+           ("stairs", "step", "sit"), ("step", "sit", "idle"), ("sit", "stairs", "idle"),
            ("touch", "step", "stairs"), ("step", "touch", "idle"), ("stairs", "touch", "idle"),
-           ("idle", "step", "stairs"))
+           ("step", "stairs", "idle"))
 
 
 def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: int,
@@ -367,17 +368,20 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
 
 def _richest_start(tag: np.ndarray, frames: int, featured=()) -> int:
     """Start frame of the `frames`-long stretch to keep: the one holding the most featured kinds
-    (at least 20 frames of each, or all of it when shorter), then the most activity; the score is
-    concave in each kind's frame count, so several kinds beat one long sit."""
+    (at least 20 frames of each, or all of it when shorter; the first of them preferred), then the
+    most activity; the score is concave in each kind's frame count, so several kinds beat one
+    long sit."""
     names = [k for k in TAGS if k != "walk"]
     onehot = np.stack([tag == TAG[k] for k in names], 1).astype(float)
     cum = np.concatenate([np.zeros((1, len(names))), np.cumsum(onehot, 0)])
     starts = np.arange(0, len(tag) - frames + 1, 10)
     counts = cum[starts + frames] - cum[starts]                       # [S, kinds]
-    score = np.sqrt(np.minimum(counts, 150)).sum(1)
+    # Idling is everywhere (and easy): it counts half, leaving room for the other kinds.
+    score = (np.sqrt(np.minimum(counts, 150)) * np.where(np.array(names) == "idle", 0.5, 1.0)).sum(1)
     if featured:
         need = [names.index(f) for f in featured]
         total = onehot[:, need].sum(0)
-        held = ((counts[:, need] >= np.minimum(20, total)) & (total > 0)).sum(1)
-        score = score + 1000.0 * held + np.minimum(counts[:, need], 120).sum(1) / 20.0   # long kinds no better
+        held = (counts[:, need] >= np.minimum(20, total)) & (total > 0)
+        # As many featured kinds as fit, the opening one above all (it is first for a reason).
+        score = score + 1000.0 * held.sum(1) + 600.0 * held[:, 0] + np.minimum(counts[:, need], 240).sum(1) / 20.0
     return int(starts[int(np.argmax(score))])

@@ -84,7 +84,8 @@ class Timeline:
         body = self.body
         n_all = self.n
         first = self.segments[0][1]
-        channels = {k: np.concatenate([s.channels[k] for _, s, _ in self.segments]) for k in first.channels}
+        channels = {k: np.concatenate([s.channels[k] for _, s, _ in self.segments]) for k in first.channels
+                    if not k.startswith(("target:", "weight:"))}
         amps = {k: np.concatenate([s.amps[k] for _, s, _ in self.segments]) for k in first.amps}
         pelvis = np.concatenate([s.pelvis for _, s, _ in self.segments])
         yaw = np.concatenate([s.yaw for _, s, _ in self.segments])
@@ -103,13 +104,14 @@ class Timeline:
                 x = channels[k] if k in channels else amps[k]
                 fade(x, x[off - 1] - x[off])
             for m in ARM_MODES:
-                had = weights[m][off - 1] > 0
+                # A target only matters while it has weight: blend targets that are in use on
+                # both sides; one that is being let go of stays put while its weight fades.
+                had, has = weights[m][off - 1] > 0, weights[m][off] > 0
                 tm = targets[m]
-                delta = np.where(had[:, None], tm[off - 1] - tm[off], 0.0)
-                fade(tm, delta)
+                fade(tm, np.where((had & has)[:, None], tm[off - 1] - tm[off], 0.0))
+                tm[off:off + b, had & ~has] = tm[off - 1, had & ~has]
                 fade(weights[m], weights[m][off - 1] - weights[m][off])
         n = n_all if frames is None else min(frames, n_all)
-        cut = lambda x: x[:n_all]                     # noqa: E731  (cut after the feet are solved)
 
         # Gait oscillations, in phase with the actual landings.
         a = gait_phase(self.plants, n_all)
