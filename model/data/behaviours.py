@@ -79,8 +79,10 @@ def _ramp(n, t_in, t_out, d_in=15, d_out=15):
 # ---------------------------------------------------------------------------------------------- idle
 
 
-def idle(body: Body, gait: Gait, state: Stance, rng: np.random.Generator, seconds: float):
-    """Standing: weight shifts, sway, breathing, looking around, a resting arm pose."""
+def idle(body: Body, gait: Gait, state: Stance, rng: np.random.Generator, seconds: float,
+         scene: Scene | None = None):
+    """Standing: weight shifts, sway, breathing, looking around, a resting arm pose (one whose
+    elbows and hands stay clear of the scene's solids, when a scene is given)."""
     n = max(int(seconds * FPS), 10)
     ch, amps = standing_channels(gait, n)
     t = np.arange(n) / FPS
@@ -108,9 +110,29 @@ def idle(body: Body, gait: Gait, state: Stance, rng: np.random.Generator, second
     fade = smoothstep(t / 0.4) * smoothstep((t[-1] - t) / 0.4)
     ch["head_yaw"], ch["head_pitch"] = hy * fade, ch["head_pitch"] + hp * fade
     _arm_pose(body, rng, ch, n, k)
+    if scene is not None and any(ch["weight:" + m].any() for m in ARM_MODES) and _arms_hit(
+            body, state, ch, n // 2, scene):
+        for m in ARM_MODES:                                    # no room: let the arms hang
+            ch["weight:" + m][:] = 0.0
     seg = Segment(n=n, pelvis=pelvis, yaw=np.full(n, state.yaw), channels=ch, amps=amps,
                   tag=np.full(n, TAG["idle"]), lifts={}, plants=[])
     return seg, replace(state, pelvis=pelvis[-1].copy())
+
+
+def _arms_hit(body, state: Stance, ch, frame, scene, margin=0.06) -> bool:
+    """Would the elbows or wrists of this standing pose (at `frame`) come within `margin` of a
+    solid?"""
+    c = Controls.zeros(1)
+    c.pelvis[0], c.yaw[0] = state.pelvis, state.yaw
+    for key, v in ch.items():
+        if key.startswith(("target:", "weight:")):
+            (c.arm_target if key.startswith("target:") else c.arm_weight)[key[7:]][0] = v[frame]
+        elif hasattr(c, key):
+            getattr(c, key)[0] = v[frame]
+    for side in range(2):
+        c.toe[0, side], c.foot_yaw[0, side] = state.feet[side].toe, state.feet[side].yaw
+    x = solve_pose(body, c)[0]
+    return bool(points_in_boxes(x[[18, 19, 20, 21]], scene.boxes, -margin).any())
 
 
 def _arm_pose(body, rng, ch, n, k):
@@ -395,7 +417,7 @@ def step_up(body: Body, gait: Gait, scene: Scene, state: Stance, plan: StepPlan,
     up_state = Stance(pelvis=pelvis[-1].copy(), yaw=state.yaw, level=state.level, feet=feet, exit=state.exit)
     out.append((seg, up_state))
     # A moment up there.
-    hold, st2 = idle(body, gait, up_state, rng, rng.uniform(1.5, 4.0))
+    hold, st2 = idle(body, gait, up_state, rng, rng.uniform(1.5, 4.0), scene)
     hold.tag[:] = TAG["step_up"]
     out.append((hold, st2))
     cur = st2

@@ -19,6 +19,7 @@ import numpy as np
 
 from .character import Body
 from .kinematics import apply, foot_frame
+from .scenes import points_in_boxes
 
 SWING, FLAT, TOE, HEEL = range(4)
 LEG_REACH = 0.993          # the hip stays within this fraction of the leg length (knee never locks)
@@ -184,12 +185,13 @@ def _stance_pose(body, side, plants, idx_side, hips_side, frames):
     return toe_out, yaw, pitch, state
 
 
-def foot_tracks(body: Body, plants, hips: np.ndarray, surface):
+def foot_tracks(body: Body, plants, hips: np.ndarray, surface, obstacles: np.ndarray | None = None):
     """Per-frame foot controls for both feet.
 
     plants: (left list, right list) of Plant, sorted, non-overlapping; hips [F, 2, 3];
-    surface(xy [..., 2], below [...]) -> walkable height. Returns toe [F, 2, 3], yaw [F, 2],
-    pitch [F, 2], state [F, 2].
+    surface(xy [..., 2], below [...]) -> walkable height; obstacles [K, 6]: solids a swinging
+    foot must pass around (walls, furniture). Returns toe [F, 2, 3], yaw [F, 2], pitch [F, 2],
+    state [F, 2].
     """
     n = len(hips)
     idx = _stance_ranges(plants, n)
@@ -208,12 +210,13 @@ def foot_tracks(body: Body, plants, hips: np.ndarray, surface):
                 continue
             if not (0 <= a.lift < n and 0 <= b.land < n):
                 raise ValueError("a swing must start and end inside the sequence")
-            _swing(body, side, a, b, toe, yaw, pitch, f, surface)
+            _swing(body, side, a, b, toe, yaw, pitch, f, surface, hips[f, side], obstacles)
     return toe, yaw, pitch, state
 
 
-def _swing(body, side, a: Plant, b: Plant, toe, yaw, pitch, f, surface):
-    """Fill frames f (between a.lift and b.land) with a foot arc from plant a to plant b."""
+def _swing(body, side, a: Plant, b: Plant, toe, yaw, pitch, f, surface, hip, obstacles):
+    """Fill frames f (between a.lift and b.land) with a foot arc from plant a to plant b,
+    bent in towards the hip where the straight arc would clip an obstacle (a door jamb)."""
     t0, t1 = a.lift, b.land
     u = (f - t0) / float(t1 - t0)
     p0, p1 = toe[t0, side], toe[t1, side]
@@ -231,6 +234,18 @@ def _swing(body, side, a: Plant, b: Plant, toe, yaw, pitch, f, surface):
     # Mid-swing the foot flattens (toes slightly up) on its way from toe-off to heel strike.
     fp = th0 * (1 - smoothstep(u / 0.6)) + th1 * smoothstep((u - 0.4) / 0.6) - 0.08 * bump
     track = np.concatenate([xy, z[:, None]], 1)
+    if obstacles is not None and len(obstacles):
+        r = foot_frame(fy, fp)
+        grown = obstacles + np.array([-0.03, -0.03, -0.01, 0.03, 0.03, 0.01])
+        bend = smoothstep(u / 0.35) * smoothstep((1 - u) / 0.35)
+        for pull in (0.0, 0.4, 0.8, 1.0):
+            t2 = track.copy()
+            t2[:, :2] += (hip[:, :2] - track[:, :2]) * (pull * bend)[:, None]
+            ank = t2 - apply(r, body.ankle_to_foot[side])
+            pts = np.stack([ank + apply(r, body.heel[side]), ank, t2, t2 + apply(r, body.toe_tip[side])], 1)
+            if not points_in_boxes(pts.reshape(-1, 3), grown).any():
+                break
+        track = t2
     # Lift the arc wherever a sole point (heel, ankle, foot joint, toe tip) would come too close
     # to the surface under it. The clearance wanted fades in/out near the ends (the foot is
     # leaving / reaching its plant there), and the lift is plateau-shaped so the ends stay smooth.

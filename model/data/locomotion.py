@@ -18,7 +18,7 @@ import numpy as np
 from .character import Body
 from .feet import NEVER, SWING_PEAK, Plant, minimum_jerk, smoothstep
 from .paths import FPS, MIN_ROUTE, Route, at, speed_profile, timing
-from .scenes import Flight, Scene
+from .scenes import CEILING, FLOOR, Flight, Scene, points_in_boxes
 
 
 MAX_FOOT_SPEED = 5.4        # m/s, peak of a swing (real feet reach ~3.5x walking speed)
@@ -162,6 +162,18 @@ def _snap(body, side, fl: Flight, up: bool, ankle_xy, k_feet, step_to, toe_out):
     return xy, yaw, ground, k
 
 
+def _foot_clear(body: Body, side: int, ankle_xy, yaw, ground, boxes) -> bool:
+    """Is a flat foot here clear (by 3 cm) of every solid that reaches its height (walls at a
+    door, table legs, the side of a box)?"""
+    back, front = _foot_extent(body, side)
+    d = np.array((np.cos(yaw), np.sin(yaw)))
+    xy = np.asarray(ankle_xy) + d[None] * np.array([-back, 0.0, front])[:, None]
+    pts = np.concatenate([np.c_[xy, np.full(3, ground + h)] for h in (0.02, 0.1)])
+    near = boxes[(boxes[:, 2] < ground + 0.15) & (boxes[:, 5] > ground + 0.005)]
+    grown = near + np.array([-0.03, -0.03, 0.0, 0.03, 0.03, 0.0])
+    return not points_in_boxes(pts, grown).any()
+
+
 def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, speed: float,
          final_yaw: float | None, rng: np.random.Generator, tag_walk: int, tag_stairs: int,
          turn_early: float = 0.8) -> tuple[Segment, Stance]:
@@ -222,6 +234,7 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
         final_toe.append(foot_target(body, side, final_xy + lat_f, final_heading + gait.toe_out * (1 - 2 * side), 0.0))
     feet = [replace(state.feet[0]), replace(state.feet[1])]
     own = [False, False]
+    solids = scene.boxes[~np.isin(scene.kind, (FLOOR, CEILING))]
     lifts, plants = {}, []
     last_land = -1
     first = 0 if (d0 > 0.3 or (abs(d0) <= 0.3 and rng.random() < 0.5)) else 1
@@ -259,6 +272,13 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
                 k_feet[key][side] = k
                 snapped = True
             break
+        if not snapped and not _foot_clear(body, side, ankle, fyaw, ground, solids):
+            # Cutting a corner (a door jamb): bring the foot in under the pelvis line.
+            for pull in (0.5, 1.0):
+                cand = ankle + (p_xy - ankle) * pull
+                if _foot_clear(body, side, cand, fyaw, ground, solids) or pull == 1.0:
+                    ankle = cand
+                    break
         toe = foot_target(body, side, ankle, fyaw, ground)
         # A long step in a short swing would whip the foot: lift earlier (less double support)
         # so the swing's peak speed stays under MAX_FOOT_SPEED.

@@ -1,8 +1,11 @@
-"""What a character does in a scene: a random string of activities, walked between.
+"""What a character does in a scene: a string of activities, walked between.
 
-Activities: sit on a seat, touch or lean on a wall / table / cabinet, step onto a box, idle, or
-wander to a random spot; the target is on another level about half the time, so the walk there
-takes the stairs. Each walk has its own speed (0.5-1.8 m/s) and curve style.
+Activities: sit on a seat, touch or lean on a wall / table / cabinet, step onto a box, take the
+stairs to another level, idle, or wander to a random spot. A sequence works through an agenda:
+three featured activities first (cycling over a data set, see `features_for`), then random
+ones, the next one chosen among the nearest; seats, touches and boxes may be used twice in a
+row. Each walk has its own speed (0.5-1.8 m/s, scaled down for short legs) and curve style. The
+motion is acted for 3x the wanted length and the stretch richest in (featured) activity kept.
 """
 from __future__ import annotations
 
@@ -146,6 +149,8 @@ def _walk_to(tl: Timeline, body, gait, scene, rng, level, goal_xy, final_xy, fin
     if route is None or route.length > max_length:
         return False
     speed = 0.5 + 1.3 * float(rng.random()) ** 0.5       # 0.5-1.8 m/s, mean ~1.37 (preferred ~1.3)
+    # Dynamic similarity: comparable gaits scale with sqrt(leg length); shorter legs walk slower.
+    speed *= float(np.clip(np.sqrt(body.leg_length.mean() / 0.85), 0.85, 1.0))
     seg, end = walk_segment(body, gait, scene, st, route, speed, final_yaw, rng, turn_early)
     if turn_tag is not None:
         seg.tag[seg.final_turn:] = turn_tag
@@ -172,7 +177,7 @@ def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng, reach: float 
     level = int(rng.choice(other)) if other and (rng.random() < 0.3 or st.level not in levels) else st.level
     blend = lambda: int(rng.integers(9, 16))            # noqa: E731  0.3-0.5 s
     if kind == "idle":
-        seg, end = idle(body, gait, st, rng, rng.uniform(1.2, 3.0))
+        seg, end = idle(body, gait, st, rng, rng.uniform(1.2, 3.0), scene)
         tl.add(seg, end, blend())
         return True
     if kind == "stairs":
@@ -198,7 +203,7 @@ def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng, reach: float 
                 return leg > 0
             if leg == 1 or rng.random() > max(repeat, 0.4):
                 return True
-            seg, end = idle(body, gait, tl.state, rng, rng.uniform(0.3, 1.0))
+            seg, end = idle(body, gait, tl.state, rng, rng.uniform(0.3, 1.0), scene)
             tl.add(seg, end, blend())
         return True
     if kind == "wander":
@@ -337,7 +342,7 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
         agenda.insert(0, first)
         tl = Timeline(body, scene, standing_start(body, gait, scene, rng))
         if rng.random() < 0.2:
-            seg, end = idle(body, gait, tl.state, rng, rng.uniform(0.5, 2.0))
+            seg, end = idle(body, gait, tl.state, rng, rng.uniform(0.5, 2.0), scene)
             tl.add(seg, end)
     else:
         stance, perform = start
@@ -358,7 +363,7 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
         if failures < 6:
             agenda.append(kind)                    # perhaps possible from somewhere else
         else:
-            seg, end = idle(body, gait, tl.state, rng, rng.uniform(1.0, 2.0))
+            seg, end = idle(body, gait, tl.state, rng, rng.uniform(1.0, 2.0), scene)
             tl.add(seg, end)
             failures = 0
     motion = tl.finish()

@@ -8,9 +8,12 @@ split is by scene. Everything a sequence contains follows from (seed, i): files 
 for the same seed whatever the number of workers.
 
 Each sequence: one random body (1.5-1.95 m, varied proportions and joint placement) and walking
-style, 10-20 s at 30 fps, two or three featured activities (cycling over the data set so each
+style, 10-20 s at 30 fps, three featured activities (cycling over the data set so every
 behaviour is well represented); the scene cloud is kept where it can matter, within 2.5 m of the
-pelvis at some frame; per frame, which joint touches which scene point.
+pelvis at some frame; per frame, which joint touches which scene point, and a behaviour tag.
+
+Defaults: 300 sequences in 300 scenes, 270 of them (19.5k windows of 90 frames at stride 5) for
+training; about 2 minutes on 2 CPU cores, ~0.5 GB.
 """
 from __future__ import annotations
 

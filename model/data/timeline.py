@@ -5,7 +5,8 @@ and every upper-body control (lean, head, arms, hand targets) are cross-faded ov
 blend window (0.3-0.5 s). Then the gait oscillations are laid on (arm swing, pelvis rotation,
 sway, bob, hip drop, all in phase with the actual footsteps), the pelvis is lowered where the
 planted legs could not reach, the feet are solved from the plants, and the pose is solved by
-FK + IK: bones stay rigid however the controls were blended.
+FK + IK (arms steered off any solid they would enter): bones stay rigid however the controls
+were blended. The contact ground truth comes from the solved feet, seats and hands.
 
 Times are frames at 30 fps; world frame Z up, metres.
 """
@@ -20,7 +21,7 @@ from .feet import FLAT, LEG_REACH, NEVER, TOE, foot_tracks, gait_phase, lower_to
     pelvis_height_limit, smoothstep
 from .kinematics import ARM_MODES, Controls, ankle_from_toe, hip_positions, solve_pose
 from .locomotion import Segment, Stance
-from .scenes import Scene
+from .scenes import CEILING, WALKABLE, Scene
 
 TAGS = ("idle", "walk", "stairs", "sit", "step_up", "touch")
 TAG = {name: i for i, name in enumerate(TAGS)}
@@ -136,11 +137,12 @@ class Timeline:
         # The pelvis never goes higher than the planted legs reach; then the feet; then check the
         # swing feet too (a long last step), lower once more where needed, and re-solve the feet.
         surface = self.scene.surface_height
+        obstacles = self.scene.boxes[~np.isin(self.scene.kind, WALKABLE + (CEILING,))]
         z = lower_to_limit(pelvis[:, 2], pelvis_height_limit(body, self.plants, pelvis[:, :2], c.yaw, n_all))
         for it in range(3):
             c.pelvis = np.concatenate([pelvis[:, :2], z[:, None]], 1)
             hips = hip_positions(body, c)
-            c.toe, c.foot_yaw, c.foot_pitch, state = foot_tracks(body, self.plants, hips, surface)
+            c.toe, c.foot_yaw, c.foot_pitch, state = foot_tracks(body, self.plants, hips, surface, obstacles)
             ankle = ankle_from_toe(body, c.toe, c.foot_yaw, c.foot_pitch)
             v = hips - ankle
             d = np.linalg.norm(v, axis=-1)
@@ -212,31 +214,30 @@ def _push_out(p, lo, hi, margin):
 
 def _keep_hands_out(body, c, x, scene, hand_contact, margin=0.025):
     """Arms are not planned around furniture; where an elbow or wrist (not touching on purpose)
-    would enter a solid, steer the wrist out by arm IK, eased in and out over ~0.3 s."""
-    boxes_lo, boxes_hi = scene.lo, scene.hi
-    for _ in range(3):
-        fix = np.zeros((len(x), 2, 3))
-        bad = np.zeros((len(x), 2), bool)
+    would enter a solid, steer the wrist out by arm IK, eased in and out over ~0.3 s. Repeated
+    until nothing is left inside (each pass corrects what the previous one left)."""
+    n = len(x)
+    if c.hand_override is None:
+        c.hand_override, c.hand_override_weight = np.zeros((n, 2, 3)), np.zeros((n, 2))
+    for _ in range(6):
+        fix = np.zeros((n, 2, 3))
+        bad = np.zeros((n, 2), bool)
         for side in range(2):
-            for j in (WRIST[side], ELBOW[side]):
-                d = _push_out(x[:, j], boxes_lo, boxes_hi, margin)
+            for j, gain in ((WRIST[side], 1.0), (ELBOW[side], 1.5)):     # an elbow moves less than its wrist
+                d = _push_out(x[:, j], scene.lo, scene.hi, margin)
                 hit = np.any(d != 0, -1) & ~hand_contact[:, side]
-                fix[hit, side] += d[hit]
+                fix[hit, side] += gain * d[hit]
                 bad[:, side] |= hit
         if not bad.any():
             break
-        w = np.zeros((len(x), 2))
-        target = np.zeros((len(x), 2, 3))
         for side in range(2):
-            # Spread each correction over neighbouring frames (max-filter then ease).
-            b = bad[:, side].astype(float)
-            w[:, side] = _spread(b, 5)
+            w = _spread(bad[:, side].astype(float), 5)
             dd = np.stack([_spread_signed(fix[:, side, a], 5) for a in range(3)], -1)
-            target[:, side] = x[:, WRIST[side]] + dd
-        prev_w = c.hand_override_weight if c.hand_override_weight is not None else np.zeros_like(w)
-        prev_t = c.hand_override if c.hand_override is not None else target
-        c.hand_override = np.where((w > prev_w)[..., None], target, prev_t)
-        c.hand_override_weight = np.maximum(w, prev_w)
+            target = x[:, WRIST[side]] + dd
+            grow = w > 0
+            # Where already steered, keep steering from where the wrist now is.
+            c.hand_override[grow, side] = target[grow]
+            c.hand_override_weight[:, side] = np.maximum(c.hand_override_weight[:, side], w)
         x = solve_pose(body, c)
     return x
 
