@@ -1,12 +1,16 @@
 """Plausibility of the synthetic world (issue 3, §2-3): checked on generated motions."""
 from __future__ import annotations
 
+from collections import Counter
+
 import numpy as np
 import pytest
 
 from model.data.character import sample_body
+from model.data.locomotion import ankle_xy_of
 from model.data.scenes import FLOOR, WALKABLE, points_in_boxes, surface_height
-from model.data.synthetic import SyntheticConfig, generate_motion, generate_sequence
+from model.data.story import FEATURES, features_for
+from model.data.synthetic import SyntheticConfig, generate_motion, generate_sequence, split_of
 from model.data.timeline import TAGS
 from model.skeleton import SMPLX22, bone_lengths
 
@@ -40,6 +44,16 @@ def test_ankles_and_feet_stay_above_the_floor_or_tread_under_them(motions):
                 p = m.joints[:, SMPLX22.index(name)]
                 above = p[:, 2] - surface_height(walkable, p[:, :2], p[:, 2])
                 assert above.min() >= least, (scene.scene_id, name, above.min())
+
+
+def test_every_foothold_rests_on_one_surface_under_ankle_and_foot(motions):
+    """Feet stand on floors, treads and box tops, not across a stair nosing or a box edge."""
+    for scene, body, m in motions:
+        for side in range(2):
+            for p in m.plants[side]:
+                ankle = ankle_xy_of(body, p)
+                h = scene.surface_height(np.stack([ankle, p.toe[:2]]), np.full(2, p.ground + 0.02))
+                assert np.allclose(h, p.ground, atol=1e-6), (scene.scene_id, p)
 
 
 def test_no_joint_is_inside_furniture_walls_or_steps_unless_touching_there(motions):
@@ -110,3 +124,12 @@ def test_contact_labels_point_at_scene_points_close_to_the_joint():
     assert d.max() < 0.3
     feet = np.isin(j, FEET)
     assert np.abs(seq.scene_points[c[f, j]][feet, 2] - seq.joints[f[feet], j[feet], 2]).max() < 0.12
+
+
+def test_both_splits_feature_every_behaviour_equally():
+    # The test split takes every 10th scene: it must not see only some of the behaviours.
+    config = SyntheticConfig()
+    for split in ("train", "test"):
+        counts = Counter(f for i in range(config.sequences) if split_of(i // config.per_scene, config) == split
+                         for f in features_for(i))
+        assert set(counts) == set(FEATURES) and max(counts.values()) == min(counts.values())

@@ -176,10 +176,12 @@ def plan_sit(body: Body, gait: Gait, scene: Scene, seat: Seat, rng) -> SitPlan |
     v = hip_z - (floor + body.ankle_height)
     reach = 0.93 * body.leg_length.min()
     back, front = _foot_extent(body, 0)
-    d_ha = body.thigh.min() * rng.uniform(0.7, 1.0)
-    d_ha = max(d_ha, d_in + back + 0.06)                 # heels clear of the seat's front
+    # Feet this far in front of the seat's edge: heels clear of it, and room for the knees while
+    # turning and backing up to it.
+    least = d_in + max(back + 0.06, 0.22)
+    d_ha = max(body.thigh.min() * rng.uniform(0.7, 1.0), least)
     if d_ha ** 2 + v ** 2 > reach ** 2:
-        if reach ** 2 - v ** 2 < (d_in + back + 0.06) ** 2:
+        if reach ** 2 - v ** 2 < least ** 2:
             return None                                   # too high a seat for these legs
         d_ha = np.sqrt(reach ** 2 - v ** 2)
     stand_xy = seat.front + f * (d_ha - d_in)

@@ -149,7 +149,8 @@ def _stance_pose(body, side, plants, idx_side, hips_side, frames):
     reach = LEG_REACH * body.leg_length[side]
 
     def least(ank, angles):
-        """Smallest angle whose ankle is within reach of the hip (linear between samples)."""
+        """Smallest angle whose ankle is within reach of the hip (linear between samples; the
+        largest angle when none reaches: the pelvis limit is what keeps that rare)."""
         g = np.linalg.norm(ank - hip[:, None], axis=-1) - reach          # [n, K]
         ok = g <= 0
         first = np.where(ok.any(1), ok.argmax(1), len(angles) - 1)
@@ -157,6 +158,7 @@ def _stance_pose(body, side, plants, idx_side, hips_side, frames):
         rows = np.arange(len(first))
         g0, g1 = g[rows, prev], g[rows, first]
         t = np.where((first > 0) & (g0 > g1), g0 / np.maximum(g0 - g1, 1e-12), 1.0)
+        t = np.where(ok.any(1), np.clip(t, 0.0, 1.0), 1.0)
         return np.where(first == 0, 0.0, angles[prev] + t * (angles[first] - angles[prev]))
 
     need_a = least(ank_a, _ALPHAS)
@@ -223,10 +225,12 @@ def _swing(body, side, a: Plant, b: Plant, toe, yaw, pitch, f, surface, hip, obs
     th0, th1 = pitch[t0, side], pitch[t1, side]
     y0 = yaw[t0, side]
     y1 = y0 + (yaw[t1, side] - y0 + np.pi) % (2 * np.pi) - np.pi
-    m = swing_profile(u)
     rise = b.ground - a.ground
-    # Up a step the foot rises early; down a step it travels first and drops late.
-    uv = u ** 0.6 if rise > 0.05 else (u ** 1.6 if rise < -0.05 else u)
+    # Up a step the foot rises first and travels late; down a step it travels first (clearing
+    # the nosing) and drops late.
+    uh = u ** 1.2 if rise > 0.05 else (u ** 0.8 if rise < -0.05 else u)
+    uv = u ** 0.7 if rise > 0.05 else (u ** 1.4 if rise < -0.05 else u)
+    m = swing_profile(uh)
     bump = 64.0 * (u * (1 - u)) ** 3
     xy = p0[:2] + (p1[:2] - p0[:2]) * m[:, None]
     z = p0[2] + (p1[2] - p0[2]) * minimum_jerk(uv) + b.clearance * bump
@@ -247,23 +251,27 @@ def _swing(body, side, a: Plant, b: Plant, toe, yaw, pitch, f, surface, hip, obs
                 break
         track = t2
     # Lift the arc wherever a sole point (heel, ankle, foot joint, toe tip) would come too close
-    # to the surface under it. The clearance wanted fades in/out near the ends (the foot is
-    # leaving / reaching its plant there), and the lift is plateau-shaped so the ends stay smooth.
-    # Toes bend at the foot joint: with the heel up they stay level instead of digging in.
+    # to the surface under it (a nosing, a box edge), locally: the lift needed at each frame is
+    # spread smoothly over neighbouring frames (~0.1 s), so the foot stays up just while it must,
+    # then comes down onto its tread. The clearance wanted fades out near the plants (the foot
+    # is leaving or reaching the surface there). Toes bend at the foot joint: with the heel up
+    # they stay level instead of digging in.
     r = foot_frame(fy, fp)
-    ankle = track - apply(r, body.ankle_to_foot[side])
-    tip = track + apply(foot_frame(fy, np.minimum(fp, 0.0)), body.toe_tip[side])
-    pts = np.stack([ankle + apply(r, body.heel[side]), ankle, track, tip], 1)
-    need = np.array([0.012, body.ankle_height * 0.8, body.foot_height + 0.004, 0.008])
-    fade = smoothstep(u / 0.15) * smoothstep((1 - u) / 0.15)
-    base = np.array([0.0, 0.75 * body.ankle_height, body.foot_height - 0.002, -0.002])
     below = np.full(len(f), max(a.ground, b.ground) + 0.02)
-    ground = surface(pts[..., :2].reshape(-1, 2), np.repeat(below, 4)).reshape(len(f), 4)
-    want = ground + base + (need - base) * fade[:, None]
-    deficit = (want - pts[..., 2]).max(1)
-    window = smoothstep(u / 0.3) * smoothstep((1 - u) / 0.3)
-    scale = np.where(deficit > 0, deficit / np.maximum(window, 0.05), 0.0).max(initial=0.0)
-    track[:, 2] += scale * window
+    need = np.array([0.012, body.ankle_height * 0.8, body.foot_height + 0.004, 0.008])
+    base = np.array([0.0, 0.75 * body.ankle_height, body.foot_height - 0.002, -0.002])
+    fade = smoothstep(u / 0.15) * smoothstep((1 - u) / 0.15)
+    k = np.arange(len(f))
+    spread = np.exp(-0.5 * ((k[:, None] - k[None, :]) / 2.5) ** 2)            # [frame, source]
+    for _ in range(2):
+        ankle = track - apply(r, body.ankle_to_foot[side])
+        tip = track + apply(foot_frame(fy, np.minimum(fp, 0.0)), body.toe_tip[side])
+        pts = np.stack([ankle + apply(r, body.heel[side]), ankle, track, tip], 1)
+        ground = surface(pts[..., :2].reshape(-1, 2), np.repeat(below, 4)).reshape(len(f), 4)
+        deficit = np.maximum((ground + base + (need - base) * fade[:, None] - pts[..., 2]).max(1), 0.0)
+        if not deficit.any():
+            break
+        track[:, 2] += (spread * deficit[None, :]).max(1) * smoothstep(np.minimum(u, 1 - u) / 0.08)
     toe[f, side] = track
     yaw[f, side] = fy
     pitch[f, side] = fp

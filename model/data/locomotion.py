@@ -136,23 +136,25 @@ def _snap(body, side, fl: Flight, up: bool, ankle_xy, k_feet, step_to, toe_out):
         k = (k_other if k_other > k_self else k_self + 1) if step_to else max(k_feet) + 1
         k = min(k, fl.risers)
     else:
-        if a - back > fl.length + 0.05 or max(k_feet) <= 0:
+        if a - front > fl.length + 0.05 or max(k_feet) <= 0:       # toes still short of the top
             return None
         k = (k_other if k_other < k_self else k_self - 1) if step_to else min(k_feet) - 1
         k = max(k, 0)
+    # Along the flight the foot spans [ankle - back, ankle + front] going up, and
+    # [ankle - front, ankle + back] going down (toes point down the flight).
     length = back + front
     if k == 0:
-        a_new = min(a, -0.05 - front)
+        a_new = min(a, -0.05 - back)                  # heel clear of the first riser
     elif k == fl.risers:
-        a_new = max(a, fl.length + 0.05 + back)
+        a_new = max(a, fl.length + 0.05 + back)       # heel clear of the top nosing
     else:
         lo, hi = (k - 1) * fl.run, k * fl.run
         if length <= fl.run - 0.05:
-            a_new = 0.5 * (lo + hi) - 0.5 * (front - back)
+            a_new = 0.5 * (lo + hi) + (-0.5 if up else 0.5) * (front - back)
         elif up:
             a_new = hi - 0.025 - front                # forefoot on the tread, heel over the nosing
         else:
-            a_new = lo + 0.025 + back                 # heel at the back, toes over the nosing
+            a_new = hi - 0.025 - back                 # heel at the back, toes over the nosing
     lateral = np.array((-fl.axis[1], fl.axis[0]))
     off = float(np.clip((np.asarray(ankle_xy) - fl.bottom) @ lateral, -fl.width / 2 + 0.1, fl.width / 2 - 0.1))
     xy = fl.bottom + fl.axis * a_new + lateral * off
@@ -179,8 +181,8 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
          turn_early: float = 0.8) -> tuple[Segment, Stance]:
     """Walk the route from `state` (standing) to its end, then face final_yaw, and stop.
     `turn_early`: fraction of the final turn made while still moving (backing up to a seat)."""
-    stair_speed = min([fl.run * gait.stair_cadence * (0.5 if gait.step_to else 1.0)
-                       for _, _, fl, _ in route.stairs] or [speed])
+    stair_speed = min([fl.run * gait.stair_cadence * (1.0 if up else 0.85) * (0.5 if gait.step_to else 1.0)
+                       for _, _, fl, up in route.stairs] or [speed])
     v = speed_profile(route, speed, gait.accel, gait.decel, gait.lateral, stair_speed)
     s_move = timing(route, v)
     # Turning at the start (in place when large) and at the end.
@@ -217,9 +219,13 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
     cadence = np.maximum(vel / np.maximum(step_len, 1e-3), gait.cadence_min * np.minimum(
         1.0, np.maximum(vel / 0.3, np.abs(omega) / 0.6)))
     on_flight = np.zeros(n_max, bool)
+    stair_cadence = np.zeros(n_max)
     for s0, s1, fl, up in route.stairs:
-        on_flight |= (s >= s0 + 0.25) & (s <= s1 - 0.25)
-    cadence = np.where(on_flight, gait.stair_cadence, cadence)
+        on = (s >= s0 + 0.25) & (s <= s1 - 0.25)
+        on_flight |= on
+        # Going down each swing drops two risers: a little slower than going up.
+        stair_cadence[on] = gait.stair_cadence * (1.0 if up else 0.85)
+    cadence = np.where(on_flight, stair_cadence, cadence)
     cadence = np.maximum(cadence, gait.cadence_min)
     phase = np.r_[0.0, np.cumsum(cadence[:-1] / FPS)]
 
@@ -282,7 +288,9 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
         toe = foot_target(body, side, ankle, fyaw, ground)
         # A long step in a short swing would whip the foot: lift earlier (less double support)
         # so the swing's peak speed stays under MAX_FOOT_SPEED.
-        t_min = SWING_PEAK * np.linalg.norm(toe - cur.toe) / MAX_FOOT_SPEED * FPS
+        # (Stricter between levels: there the knee travels further than the foot.)
+        top = MAX_FOOT_SPEED * (0.7 if abs(ground - cur.ground) > 0.05 else 1.0)
+        t_min = SWING_PEAK * np.linalg.norm(toe - cur.toe) / top * FPS
         if t_land - t_lift < t_min:
             t_lift = max(int(np.floor(t_land - t_min)), last_land + 1, (cur.land + 3) if own[side] else 0)
             t_land = max(t_land, int(np.ceil(t_lift + t_min)))

@@ -272,16 +272,16 @@ FEATURES = ("sit", "touch", "step", "stairs", "idle")
 
 def features_for(index: int) -> tuple[str, ...]:
     """The featured activities of sequence `index` of a data set: three of the five, every
-    combination in turn, so each behaviour is featured in 3 of every 5 sequences."""
-    combos = [c for c in _COMBOS]
-    return combos[index % len(combos)]
+    combination in turn (each behaviour featured in 3 of every 5 sequences). The cycle shifts by
+    one every ten sequences, so a split that takes every tenth scene still gets them all."""
+    return _COMBOS[(index + index // len(_COMBOS)) % len(_COMBOS)]
 
 
 # All 10 ways to pick three of the five, each kind in 6 of them. The first opens the sequence
-# and is nearly always kept, the third is the likeliest to be cropped: the kinds hardest to fit
-# in come first, sitting and idling (long, easy) last.
-_COMBOS = (("touch", "step", "sit"), ("touch", "stairs", "sit"), ("sit", "touch", "idle"),
-           ("stairs", "step", "sit"), ("step", "sit", "idle"), ("sit", "stairs", "idle"),
+# and is nearly always kept, the third is the likeliest to be cropped: idling (easy to fit
+# anywhere) comes last most often.
+_COMBOS = (("touch", "sit", "step"), ("touch", "stairs", "sit"), ("sit", "touch", "idle"),
+           ("stairs", "sit", "step"), ("step", "sit", "idle"), ("sit", "stairs", "idle"),
            ("touch", "step", "stairs"), ("step", "touch", "idle"), ("stairs", "touch", "idle"),
            ("step", "stairs", "idle"))
 

@@ -105,13 +105,15 @@ class Timeline:
                 x = channels[k] if k in channels else amps[k]
                 fade(x, x[off - 1] - x[off])
             for m in ARM_MODES:
-                # A target only matters while it has weight: blend targets that are in use on
-                # both sides; one that is being let go of stays put while its weight fades.
-                had, has = weights[m][off - 1] > 0, weights[m][off] > 0
-                tm = targets[m]
-                fade(tm, np.where((had & has)[:, None], tm[off - 1] - tm[off], 0.0))
-                tm[off:off + b, had & ~has] = tm[off - 1, had & ~has]
-                fade(weights[m], weights[m][off - 1] - weights[m][off])
+                # Hand targets cross-fade by each side's share of the weight: the old pose lets
+                # go as the new one takes hold, with no jump in where the hand is pulled.
+                wp, tp = weights[m][off - 1].copy(), targets[m][off - 1].copy()
+                wn, tn = weights[m][off:off + b].copy(), targets[m][off:off + b].copy()
+                old, new = wp[None] * (1 - w)[:, None], wn * w[:, None]
+                total = old + new
+                mix = (old[..., None] * tp[None] + new[..., None] * tn) / np.maximum(total, 1e-9)[..., None]
+                targets[m][off:off + b] = np.where(total[..., None] > 0, mix, tn)
+                weights[m][off:off + b] = total
         n = n_all if frames is None else min(frames, n_all)
 
         # Gait oscillations, in phase with the actual landings.
