@@ -40,15 +40,7 @@ def standing_start(body: Body, gait: Gait, scene: Scene, rng) -> Stance:
     xy = _random_free(scene, level, rng)
     if xy is None:
         level, xy = 0, _random_free(scene, 0, rng)
-    yaw = float(rng.uniform(-np.pi, np.pi))
-    z = scene.levels[level].z
-    lat = np.array((-np.sin(yaw), np.cos(yaw)))
-    feet = []
-    for side in range(2):
-        fy = yaw + gait.toe_out * (1 - 2 * side)
-        toe = foot_target(body, side, xy + lat * gait.foot_sep * (1 - 2 * side), fy, z)
-        feet.append(Plant(side=side, land=-NEVER, lift=NEVER, toe=toe, yaw=fy, ground=z))
-    return Stance(pelvis=np.r_[xy, z + body.pelvis_height], yaw=yaw, level=level, feet=feet)
+    return _stance_at(body, gait, scene, level, xy, float(rng.uniform(-np.pi, np.pi)))
 
 
 def _nearby_first(rng, here, points, count):
