@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: test test-lts bench-model venv clean
+.PHONY: test test-lts bench-model train evaluate venv clean
 
 # The Blender-facing tests, also run on the LTS bpy wheels (Blender 4.2 and 4.5).
 BLENDER_TESTS := tests/test_extension.py tests/test_joint_maps.py tests/test_retarget.py \
@@ -38,6 +38,27 @@ test-lts:
 
 bench-model: $(STAMP)
 	$(PY) -m model.bench
+
+# The shipped `lite` weights from scratch on this 2-core CPU: the synthetic world, stage 1, then
+# stage 2 and its w/o-contact ablation side by side (one thread each). Every stage resumes from
+# its last checkpoint, so running `make train` again after an interruption continues it.
+DATA ?= data/synthetic
+RUN ?= runs/lite
+TRAIN := $(PY) -m model.train --config lite --data $(DATA) --out $(RUN) --num-points 2048 --resume --no-progress
+train: $(STAMP)
+	@test -f $(DATA)/index.json || $(PY) -m model.data.synthetic --out $(DATA) --sequences 300 --seed 0
+	$(TRAIN) --stage contact --batch-size 8 --stride 10 --epochs 2 --threads 2
+	$(TRAIN) --stage motion --batch-size 16 --epochs 3 --threads 1 > $(RUN)/motion.out 2>&1 & \
+	$(TRAIN) --stage motion --no-contact --batch-size 16 --epochs 3 --threads 1 > $(RUN)/motion_nocontact.out 2>&1; \
+	s=$$?; wait $$! || s=1; cat $(RUN)/motion.out $(RUN)/motion_nocontact.out; exit $$s
+	mkdir -p model/weights
+	cp $(RUN)/contact.safetensors model/weights/contact_lite.safetensors
+	cp $(RUN)/motion.safetensors model/weights/motion_lite.safetensors
+	cp $(RUN)/motion_nocontact.safetensors model/weights/motion_nocontact_lite.safetensors
+
+# The paper's tables on the synthetic test split, for the shipped weights (Markdown, JSON, PNG).
+evaluate: $(STAMP)
+	$(PY) -m model.evaluate --data $(DATA) --weights model/weights --out results
 
 clean:
 	rm -rf build dist .pytest_cache

@@ -14,6 +14,7 @@ import torch
 from torch import nn
 
 from .dct import dct_matrix, dct_of_padded, idct_matrix
+from .optim import init_small
 from .pvcnn import FeaturePropagation, FPSpec, SASpec, SetAbstraction
 
 # The authors' blocks (cfg/gta_stage1_PVCNN2_DCT_CONT.yml; METHOD.md §2.3 table): 15.23M params.
@@ -135,6 +136,8 @@ class ContactNet(nn.Module):
 
         self.out_mlp = nn.Sequential(nn.Linear(channels, c.head_hidden), nn.Tanh(),
                                      nn.Linear(c.head_hidden, coeffs))
+        # The residual head starts near zero: an untrained net repeats the last past map (eq. 4-6).
+        init_small(self.out_mlp[-1])
 
     def _check_inputs(self, pose, points, past_maps):
         c = self.config

@@ -220,22 +220,24 @@ def main(argv=None) -> None:
     ap.add_argument("--weights", default=str(WEIGHTS_DIR), help="folder with contact_lite, motion_lite "
                     "and motion_nocontact_lite .safetensors")
     ap.add_argument("--out", default="results")
-    ap.add_argument("--num-points", type=int, default=5000)
+    ap.add_argument("--num-points", type=int, default=0, help="scene points per window (default: the "
+                    "checkpoint's N)")
     ap.add_argument("--stride", type=int, default=15)
     ap.add_argument("--max-windows", type=int, default=0)
     ap.add_argument("--batch-size", type=int, default=8)
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-progress", action="store_true")
     a = ap.parse_args(argv)
     if a.threads:
         torch.set_num_threads(a.threads)
-    ds = WindowDataset(load_synthetic(a.data, "test"), num_points=a.num_points, stride=a.stride,
-                       train=False, seed=a.seed)
-    if a.max_windows:
-        ds = torch.utils.data.Subset(ds, range(min(a.max_windows, len(ds))))
     w = Path(a.weights)
     model = Forecaster.from_files(w / "contact_lite.safetensors", w / "motion_lite.safetensors",
                                   device="cpu", seed=a.seed)
+    ds = WindowDataset(load_synthetic(a.data, "test"), num_points=a.num_points or model.meta.num_points,
+                       stride=a.stride, train=False, seed=a.seed)
+    if a.max_windows:
+        ds = torch.utils.data.Subset(ds, range(min(a.max_windows, len(ds))))
     sk = model.skeleton
     methods = {
         "model": lambda p, s, g: model.forecast_batch(p, s),
@@ -249,7 +251,8 @@ def main(argv=None) -> None:
         methods[b.name] = lambda p, s, g, b=b: b.forecast_batch(p, s)
     tags = getattr(ds, "dataset", ds).behaviour_names or ()
     res = evaluate(ds, methods, sk, batch_size=a.batch_size, tags=tuple(tags),
-                   sigma=model.meta.sigma, contact_distance=model.meta.contact_distance)
+                   sigma=model.meta.sigma, contact_distance=model.meta.contact_distance,
+                   progress=not a.no_progress)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     md = markdown(res)

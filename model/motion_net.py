@@ -12,6 +12,7 @@ import torch
 import torch.nn as nn
 
 from .dct import dct_matrix, dct_of_padded, idct_matrix
+from .optim import init_small
 
 
 @dataclass
@@ -67,6 +68,10 @@ class MotionNet(nn.Module):
         self.out_enc = nn.Linear(j3 + 3 + cont_dim, nh)
         self.out_gru = nn.GRUCell(nh, nh)
         self.out_mlp = nn.Linear(nh, j3)
+        # Both residual outputs start near zero, so an untrained net predicts the padded past root
+        # (the path standing still) and holds the last pose: training starts at zero velocity.
+        init_small(self.g_w4)
+        init_small(self.out_mlp)
         n = cfg.past + cfg.future
         self.register_buffer("dct_m", torch.tensor(dct_matrix(n)[:cfg.dct_n], dtype=torch.float32),
                              persistent=False)

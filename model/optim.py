@@ -29,8 +29,16 @@ def make_optimizer(model: torch.nn.Module, stage: str, lr: float | None = None,
     return torch.optim.AdamW(groups, lr=lr if lr is not None else LEARNING_RATES[stage])
 
 
-def linear_decay(optimizer: torch.optim.Optimizer, epochs: int, fixed: int = 0):
-    """Constant for `fixed` epochs, then linear towards zero (the authors' LambdaLR), per epoch."""
-    def factor(e: int) -> float:
-        return 1.0 - max(0, e - fixed) / float(epochs - fixed + 1)
+def linear_decay(optimizer: torch.optim.Optimizer, total_steps: int, fixed: int = 0):
+    """Constant for `fixed` steps, then linear towards zero at `total_steps` (the authors' LambdaLR,
+    stepped per optimiser step rather than per epoch, so short runs of a few epochs decay smoothly)."""
+    def factor(step: int) -> float:
+        return 1.0 - max(0, step - fixed) / float(total_steps - fixed + 1)
     return torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
+
+
+def init_small(layer: torch.nn.Linear, std: float = 1e-4) -> None:
+    """Start a residual output layer near zero, so the network starts at what its residual
+    connection passes through; not exactly zero, so gradients reach the layers before it."""
+    torch.nn.init.normal_(layer.weight, std=std)
+    torch.nn.init.zeros_(layer.bias)

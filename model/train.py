@@ -4,7 +4,8 @@ One readable script that runs in one process or under `torchrun` (DDP: NCCL on C
 CPU; DistributedSampler with set_epoch; SyncBatchNorm on CUDA), with AMP on CUDA. Stage 1 learns
 the contact maps (eq. 7); stage 2 learns the motion from ground-truth contact points (eq. 10-13),
 as in the paper's stage-wise training. Every epoch writes a checkpoint and the optimiser state, so
-`--resume` continues an interrupted run.
+`--resume` continues an interrupted run where it stopped
+(a checkpoint is also written every `--save-every` steps).
 """
 from __future__ import annotations
 
@@ -39,16 +40,18 @@ def parse_args(argv=None):
     ap.add_argument("--out", required=True, help="run folder for checkpoints and logs")
     ap.add_argument("--no-contact", action="store_true", help="stage 2 without contacts (the ablation)")
     ap.add_argument("--epochs", type=int, default=10)
-    ap.add_argument("--fixed-epochs", type=int, default=0, help="epochs at full lr before the decay")
+    ap.add_argument("--fixed-epochs", type=float, default=0, help="epochs at full lr before the decay")
     ap.add_argument("--batch-size", type=int, default=32, help="global batch, split over processes")
     ap.add_argument("--lr", type=float, default=None, help="default: the paper's (contact 5e-4, motion 1e-3)")
     ap.add_argument("--num-points", type=int, default=5000)
     ap.add_argument("--stride", type=int, default=5)
-    ap.add_argument("--max-steps", type=int, default=0, help="stop after this many steps (0: all)")
+    ap.add_argument("--max-steps", type=int, default=0,
+                    help="stop after this many steps (0: all); the schedule still spans --epochs")
     ap.add_argument("--workers", type=int, default=0)
     ap.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch's default)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--resume", action="store_true", help="continue from the run folder's last checkpoint")
+    ap.add_argument("--save-every", type=int, default=200, help="also checkpoint every this many steps")
     ap.add_argument("--no-progress", action="store_true")
     return ap.parse_args(argv)
 
@@ -105,8 +108,7 @@ def main(argv=None) -> None:
     # permutation, so W processes see exactly the global batches that one process would.
     sampler = DistributedSampler(dataset, num_replicas=d.world, rank=d.rank, shuffle=True,
                                  seed=args.seed, drop_last=True)
-    loader = DataLoader(dataset, batch_size=per_rank, sampler=sampler, drop_last=True,
-                        num_workers=args.workers, persistent_workers=args.workers > 0)
+    per_epoch = len(sampler) // per_rank
 
     net, cfg = build(args, skeleton)
     net.to(d.device)
@@ -117,11 +119,13 @@ def main(argv=None) -> None:
     model = torch.nn.parallel.DistributedDataParallel(
         net, device_ids=[d.device] if d.device.type == "cuda" else None) if d.world > 1 else net
     opt = make_optimizer(net, args.stage, lr=args.lr)
-    sched = linear_decay(opt, args.epochs, args.fixed_epochs)
+    # The schedule belongs to the whole run (--epochs); --max-steps only stops it early, so a run
+    # stopped that way and resumed follows the same learning rates as one that never stopped.
+    sched = linear_decay(opt, args.epochs * per_epoch, int(args.fixed_epochs * per_epoch))
     amp = d.device.type == "cuda"
     scaler = torch.amp.GradScaler("cuda", enabled=amp)
 
-    start_epoch, steps = 0, 0
+    start_epoch, skip, steps = 0, 0, 0
     state_path = out / f"{name}_state.pt"
     if args.resume and state_path.exists():
         state = torch.load(state_path, map_location="cpu", weights_only=True)
@@ -129,9 +133,19 @@ def main(argv=None) -> None:
         load_state(net, tensors, out / f"{name}.safetensors")
         opt.load_state_dict(state["optimizer"])
         sched.load_state_dict(state["scheduler"])
-        start_epoch, steps = int(state["epoch"]) + 1, int(state["steps"])
+        start_epoch, skip, steps = int(state["epoch"]), int(state["batch"]), int(state["steps"])
+        if skip >= per_epoch:
+            start_epoch, skip = start_epoch + 1, 0
         if d.main:
-            print(f"resumed {name} after epoch {start_epoch} ({steps} steps)")
+            print(f"resumed {name} at epoch {start_epoch + 1}, batch {skip} ({steps} steps)")
+
+    def save(epoch: int, batch: int) -> None:
+        """Weights and optimiser state after `batch` batches of `epoch` (what --resume reads)."""
+        if d.main:
+            meta = checkpoint_meta(args, cfg, skeleton, epoch, steps)
+            save_checkpoint(out / f"{name}.safetensors", net.state_dict(), meta)
+            torch.save({"optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
+                        "epoch": epoch, "batch": batch, "steps": steps}, state_path)
 
     log_path = out / f"{name}_log.csv"
     log = None
@@ -142,21 +156,28 @@ def main(argv=None) -> None:
         if new:
             writer.writerow(["epoch", "step", "lr", "loss", "seconds"])
     t_start = time.time()
-    done = False
+    done = bool(args.max_steps) and steps >= args.max_steps
     for epoch in range(start_epoch, args.epochs):
+        if done:
+            break
         sampler.set_epoch(epoch)
         dataset.set_epoch(epoch)
+        # The epoch's order is fixed by (seed, epoch): a resumed epoch skips the batches it has done
+        # without loading them.
+        first = skip if epoch == start_epoch else 0
+        loader = DataLoader(dataset, batch_size=per_rank, sampler=list(sampler)[first * per_rank:],
+                            drop_last=True, num_workers=args.workers)
         model.train()
         bar = None
         if d.main and not args.no_progress:
             try:
                 from tqdm import tqdm
-                bar = tqdm(total=len(loader), desc=f"{name} epoch {epoch + 1}/{args.epochs}",
-                           dynamic_ncols=True)
+                bar = tqdm(total=per_epoch, initial=first, dynamic_ncols=True,
+                           desc=f"{name} epoch {epoch + 1}/{args.epochs}")
             except ImportError:
                 bar = None
         running = []
-        for batch in loader:
+        for batch_index, batch in enumerate(loader, start=first + 1):
             batch = {k: v.to(d.device, non_blocking=True) for k, v in batch.items()
                      if isinstance(v, torch.Tensor)}
             with torch.autocast(d.device.type, dtype=torch.float16, enabled=amp):
@@ -165,6 +186,7 @@ def main(argv=None) -> None:
             scaler.scale(losses["loss"]).backward()
             scaler.step(opt)
             scaler.update()
+            sched.step()
             steps += 1
             running.append(losses["loss"].item())
             if bar is not None:
@@ -174,25 +196,22 @@ def main(argv=None) -> None:
                 writer.writerow([epoch, steps, opt.param_groups[0]["lr"], np.mean(running[-20:]),
                                  round(time.time() - t_start, 1)])
                 log.flush()
-            if args.max_steps and steps >= args.max_steps:
-                done = True
+            done = bool(args.max_steps) and steps >= args.max_steps
+            if done or (args.save_every and steps % args.save_every == 0):
+                save(epoch, batch_index)
+            if done:
                 break
         if bar is not None:
             bar.close()
-        sched.step()
+        if not done:
+            save(epoch, per_epoch)
         if d.main:
-            meta = checkpoint_meta(args, cfg, skeleton, epoch, steps)
-            save_checkpoint(out / f"{name}.safetensors", net.state_dict(), meta)
-            torch.save({"optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
-                        "epoch": epoch, "steps": steps}, state_path)
             writer.writerow([epoch, steps, opt.param_groups[0]["lr"],
                              float(np.mean(running)) if running else math.nan,
                              round(time.time() - t_start, 1)])
             log.flush()
-            print(f"{name} epoch {epoch + 1}: mean loss {np.mean(running):.4g}, "
+            print(f"{name} epoch {epoch + 1}: mean loss {np.mean(running) if running else math.nan:.4g}, "
                   f"{time.time() - t_start:.0f} s", flush=True)
-        if done:
-            break
     if log is not None:
         log.close()
     d.close()

@@ -35,17 +35,26 @@ def _train(data, out, *extra, processes=1):
     return r
 
 
-def test_training_writes_a_checkpoint_and_a_log_and_resumes(data, tmp_path):
-    _train(data, tmp_path, "--stage", "motion", "--epochs", "1", "--batch-size", "8", "--max-steps", "4")
-    tensors, meta = read_checkpoint(tmp_path / "motion.safetensors")
-    assert meta.stage == "motion" and meta.extra["epoch"] == 0 and meta.extra["steps"] == 4
-    r = _train(data, tmp_path, "--stage", "motion", "--epochs", "2", "--batch-size", "8",
-               "--max-steps", "8", "--resume")
-    assert "resumed motion after epoch 1" in r.stdout
-    _, meta = read_checkpoint(tmp_path / "motion.safetensors")
-    assert meta.extra["epoch"] == 1 and meta.extra["steps"] == 8
-    rows = list(csv.DictReader(open(tmp_path / "motion_log.csv")))
-    assert [int(r["epoch"]) for r in rows] == [0, 1]
+def test_an_interrupted_run_resumes_where_it_stopped_and_ends_as_an_uninterrupted_one(data, tmp_path):
+    common = ("--stage", "motion", "--epochs", "2", "--batch-size", "4", "--threads", "1")
+    _train(data, tmp_path / "whole", *common)
+    _, whole_meta = read_checkpoint(tmp_path / "whole" / "motion.safetensors")
+    per_epoch = whole_meta.extra["steps"] // 2
+    assert per_epoch >= 3 and whole_meta.extra["epoch"] == 1
+
+    _train(data, tmp_path / "cut", *common, "--max-steps", str(per_epoch + 1))   # stops mid-epoch 2
+    _, meta = read_checkpoint(tmp_path / "cut" / "motion.safetensors")
+    assert meta.extra["epoch"] == 1 and meta.extra["steps"] == per_epoch + 1
+    r = _train(data, tmp_path / "cut", *common, "--resume")
+    assert f"resumed motion at epoch 2, batch 1 ({per_epoch + 1} steps)" in r.stdout
+
+    whole, _ = read_checkpoint(tmp_path / "whole" / "motion.safetensors")
+    resumed, meta = read_checkpoint(tmp_path / "cut" / "motion.safetensors")
+    assert meta.extra["steps"] == 2 * per_epoch
+    for name, w in whole.items():
+        assert torch.allclose(resumed[name], w, atol=1e-5), name
+    rows = list(csv.DictReader(open(tmp_path / "cut" / "motion_log.csv")))
+    assert rows and all(float(r["loss"]) > 0 for r in rows)
 
 
 def test_the_contact_stage_trains_and_the_ablation_has_its_own_files(data, tmp_path):

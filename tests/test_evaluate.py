@@ -1,0 +1,95 @@
+"""The evaluation: the paper's tables, contact quality, plausibility, and the files it writes."""
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from model import evaluate
+from model.checkpoint import CheckpointMeta, save_checkpoint
+from model.data.synthetic import SyntheticConfig, generate_dataset
+from model.motion_net import MotionNet, MotionNetConfig
+from model.skeleton import SMPLX22
+
+from blender_scenes import write_checkpoints
+
+
+def _floor(n=400, size=2.0, z=0.0):
+    g = np.random.default_rng(0)
+    xy = g.uniform(-size, size, (n, 2))
+    return np.concatenate([xy, np.full((n, 1), z)], 1).astype(np.float32)
+
+
+def _standing(frames=60):
+    j = np.zeros((frames, 22, 3), np.float32)
+    j[:, :, 2] = np.linspace(0.0, 1.6, 22)          # every joint above the floor...
+    for name in ("left_ankle", "right_ankle", "left_foot", "right_foot"):
+        j[:, SMPLX22.index(name), 2] = 0.0           # ...but the feet, which stand on it
+    return j
+
+
+def test_a_foot_sliding_on_the_floor_slides_by_its_step_and_a_sunken_one_is_that_deep():
+    floor = _floor(4000)
+    j = _standing()
+    still = evaluate.plausibility(j, floor, SMPLX22, 30.0)
+    assert np.max(still["slide_mm_per_frame"]) == pytest.approx(0.0, abs=1e-6)
+    assert np.max(still["depth_mm"]) == pytest.approx(0.0, abs=1e-6)
+    j[:, SMPLX22.index("left_ankle"), 0] = np.arange(60) * 0.01     # 1 cm per frame
+    j[:, SMPLX22.index("right_ankle"), 2] = -0.025                  # 2.5 cm into the floor
+    out = evaluate.plausibility(j, floor, SMPLX22, 30.0)
+    assert np.max(out["slide_mm_per_frame"]) == pytest.approx(10.0, abs=1e-3)
+    assert np.max(out["depth_mm"]) == pytest.approx(25.0, abs=1e-3)
+
+
+def test_contact_quality_counts_flags_and_measures_point_error_by_hand():
+    maps = np.zeros((1, 2, 22, 3), np.float32)
+    maps[0, 0, 7, 1] = 0.9        # joint 7 flagged at frame 0 (true), at frame 1 not (a miss)
+    maps[0, 1, 8, 2] = 0.9        # joint 8 flagged at frame 1 (false alarm)
+    points = np.zeros((1, 2, 22, 4), np.float32)
+    points[0, 0, 7] = [1.0, 0.0, 0.0, 1.0]
+    labels = np.zeros((1, 2, 22), bool)
+    labels[0, :, 7] = True
+    xyz = np.zeros((1, 2, 22, 3), np.float32)
+    xyz[0, 0, 7] = [1.0, 0.03, 0.04]                                   # 5 cm from the predicted point
+    q = evaluate.contact_quality(maps, points, np.zeros_like(maps), labels, xyz, eps=0.32)
+    assert (q["tp"], q["fp"], q["fn"]) == (1, 1, 1)
+    assert q["point_err_mm"] == pytest.approx([50.0])
+    assert q["mse_sum"] == pytest.approx(2 * 0.81) and q["mse_count"] == maps.size
+
+
+@pytest.fixture(scope="module")
+def weights(tmp_path_factory):
+    root = tmp_path_factory.mktemp("eval")
+    generate_dataset(root / "data", SyntheticConfig(sequences=2, test_every=1, min_seconds=6, max_seconds=6),
+                     workers=1, progress=False)
+    folder = root / "weights"
+    folder.mkdir()
+    contact, motion = write_checkpoints(folder, num_points=128)
+    contact.rename(folder / "contact_lite.safetensors")
+    motion.rename(folder / "motion_lite.safetensors")
+    torch.manual_seed(1)
+    ablation = MotionNet(MotionNetConfig(use_contact=False))
+    save_checkpoint(folder / "motion_nocontact_lite.safetensors", ablation.state_dict(),
+                    CheckpointMeta(stage="motion", config=ablation.config.to_dict(), skeleton="smplx22",
+                                   num_points=128))
+    return root
+
+
+def test_evaluate_writes_every_table_for_every_method(weights, tmp_path, capsys):
+    evaluate.main(["--data", str(weights / "data"), "--weights", str(weights / "weights"),
+                   "--out", str(tmp_path), "--max-windows", "6", "--threads", "1", "--no-progress"])
+    res = json.loads((tmp_path / "evaluation.json").read_text())
+    methods = {"model", "model_gt_contacts", "model_without_contacts", "zero_velocity",
+               "constant_velocity", "damped_constant_velocity"}
+    assert set(res["overall"]) == methods and res["windows"] == 6
+    for r in res["overall"].values():
+        assert set(r["path"]) == set(r["pose"]) == {"0.5s", "1.0s", "1.5s", "2.0s", "mean"}
+        assert all(np.isfinite(v) and v >= 0 for v in list(r["path"].values()) + list(r["pose"].values()))
+    assert set(res["contact_quality"]) == {"stage1", "repeat_last_map"}
+    assert set(res["plausibility"]) == methods
+    assert res["per_behaviour"] and all(set(v) - {"windows"} == methods for v in res["per_behaviour"].values())
+    md = (tmp_path / "evaluation.md").read_text()
+    assert "| zero_velocity |" in md and "Contact quality" in md and "plausibility" in md
+    assert md in capsys.readouterr().out
+    png = (tmp_path / "error_vs_horizon.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
