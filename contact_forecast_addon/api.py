@@ -17,7 +17,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from . import joint_maps, keying, ownership, retarget, rig_read, rotations, scene_sampling, status
+from . import (contact_empties, contact_preview, joint_maps, keying, ownership, retarget, rig_read, rotations,
+               scene_sampling, status)
 from .errors import ForecastError
 
 __all__ = ["ForecastSettings", "ForecastResult", "ForecastError", "forecast", "key_prediction",
@@ -41,6 +42,9 @@ class ForecastSettings:
     include_collection: str = ""        # sample only this collection's objects (name; "" = the whole scene)
     exclude_collection: str = ""        # never sample this collection's objects
     seed: int = 0
+    contact_empties: bool = True        # an empty per joint in contact, keyed at its contact points
+    contact_preview: bool = True        # the sampled scene points, coloured by the contact maps per frame
+    preview_joint: str = ""             # the model joint whose contact map the preview shows; "" = the maximum
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -62,6 +66,8 @@ class ForecastResult:
     joint_map: str
     timings: dict = field(default_factory=dict)     # seconds per step
     warnings: list = field(default_factory=list)
+    contact_empties: list = field(default_factory=list)   # names of the contact-point empties
+    preview: str = ""               # name of the contact-map preview object ("" when none was made)
 
     @property
     def contacts_found(self) -> int:
@@ -318,6 +324,7 @@ def forecast(context, armature, frame: int | None = None, settings: ForecastSett
     obj = prep.obj
     if settings.contact_distance < 0:
         raise ForecastError(f"The contact distance must be positive (got {settings.contact_distance:g} m)")
+    preview_joint = _preview_joint(settings)
     include = _collection(settings.include_collection, "include")
     exclude = _collection(settings.exclude_collection, "exclude")
     rec = ownership.record_of(obj)
@@ -354,22 +361,35 @@ def forecast(context, armature, frame: int | None = None, settings: ForecastSett
     result.contact_maps = out.contact_maps
     result.scene_points = sample.points
     result.network_joints = out.joints / mpu
+    report(0.9, "Showing the contacts")
+    _show_contacts(context, prep, result, settings, meta.fps, mpu, preview_joint)
     result.timings["total"] = time.perf_counter() - t_start
     report(1.0, "Done")
     return result
 
 
 def key_prediction(context, armature, joints, contact_points=None, frame: int | None = None,
-                   settings: ForecastSettings | None = None, fps: float = 30.0, past: int = 30) -> ForecastResult:
+                   settings: ForecastSettings | None = None, fps: float = 30.0, past: int = 30,
+                   contact_maps=None, scene_points=None) -> ForecastResult:
     """Key a given prediction on `armature` exactly as a forecast is keyed (no network, no torch):
     joints [T, 22, 3] world space in scene units at `fps`, frames 1..T after `frame`; contact_points
-    [T, 22, 4] (x, y, z in scene units, flag) for the contact cleanup."""
+    [T, 22, 4] (x, y, z in scene units, flag) for the contact cleanup and the contact empties;
+    contact_maps [T, 22, N] with scene_points [N, 3] (world, scene units) for the contact-map preview."""
     settings = settings or ForecastSettings()
     joints = np.asarray(joints, np.float64)
     if joints.ndim != 3 or joints.shape[1:] != (22, 3):
         raise ForecastError(f"joints have shape {joints.shape}; expected [T, 22, 3]")
     if not np.isfinite(joints).all():
         raise ForecastError("the joints to key contain NaN or infinite values")
+    preview_joint = _preview_joint(settings)
+    if (contact_maps is None) != (scene_points is None):
+        raise ForecastError("contact_maps and scene_points go together: give both or neither")
+    if contact_maps is not None:
+        contact_maps = np.asarray(contact_maps, np.float32)
+        scene_points = np.asarray(scene_points, np.float64).reshape(-1, 3)
+        if contact_maps.shape != (len(joints), 22, len(scene_points)):
+            raise ForecastError(f"contact_maps have shape {contact_maps.shape}; expected "
+                                f"[{len(joints)}, 22, {len(scene_points)}] (frames, joints, scene points)")
     frames = _frames_to_key(settings, len(joints))
     prep = _prepare(context, armature, frame, settings, frames, fps)
     rec = ownership.record_of(prep.obj)
@@ -385,7 +405,59 @@ def key_prediction(context, armature, joints, contact_points=None, frame: int | 
     cp[..., :3] *= window.metres_per_unit
     result = _key(context, prep, window, joints, cp, fps, settings, rec)
     result.network_joints = joints
+    if contact_maps is not None:
+        result.contact_maps, result.scene_points = contact_maps, scene_points
+    _show_contacts(context, prep, result, settings, fps, window.metres_per_unit, preview_joint)
     return result
+
+
+def _preview_joint(settings: ForecastSettings) -> int | None:
+    """The model joint the preview shows (None: the maximum over joints); a bad name is a bad input."""
+    from ..model.skeleton import SMPLX22
+
+    if not settings.preview_joint:
+        return None
+    if settings.preview_joint not in SMPLX22.joints:
+        raise ForecastError(f"There is no joint {settings.preview_joint!r} to preview the contact map of: "
+                            f"choose one of {', '.join(SMPLX22.joints)}, or none for the largest over all joints")
+    return SMPLX22.index(settings.preview_joint)
+
+
+def _show_contacts(context, prep: _Prepared, result: ForecastResult, settings: ForecastSettings,
+                   model_fps: float, mpu: float, preview_joint: int | None) -> None:
+    """The contact empties and the contact-map preview of a keyed forecast, owned by it (in a
+    collection of its own). Anything failing here removes the whole forecast, then raises."""
+    from ..model.skeleton import SMPLX22
+
+    obj = prep.obj
+    points = result.scene_points
+    contacts = retarget.resample_nearest(result.contact_points, model_fps, prep.scene_fps, prep.count)
+    make_empties = settings.contact_empties and bool((contacts[..., 3] > 0.5).any())
+    make_preview = settings.contact_preview and len(points) > 0 and result.contact_maps.shape[-1] == len(points)
+    if not (make_empties or make_preview):
+        return
+    try:
+        collection = ownership.forecast_collection(context, obj)
+        if make_empties:
+            t0 = time.perf_counter()
+            made = contact_empties.create_contact_empties(obj, collection, result.frames, contacts,
+                                                          SMPLX22.joints, size=0.06 / mpu)
+            ownership.own(obj, *made)
+            result.contact_empties = [x.name for x in made if x.id_type == 'OBJECT']
+            prep.timings["contact_empties"] = time.perf_counter() - t0
+        if make_preview:
+            t0 = time.perf_counter()
+            values = contact_preview.frame_values(result.contact_maps, preview_joint, model_fps,
+                                                  prep.scene_fps, prep.count)
+            label = "all joints" if preview_joint is None else SMPLX22.joints[preview_joint]
+            made = contact_preview.create_contact_preview(obj, collection, points, result.frames, values,
+                                                          radius=0.02 / mpu, label=label)
+            ownership.own(obj, *made)
+            result.preview = made[0].name
+            prep.timings["preview"] = time.perf_counter() - t0
+    except BaseException:
+        ownership.clear(obj)                # leave no half-made forecast behind
+        raise
 
 
 def _frames_to_key(settings: ForecastSettings, available: int) -> int:

@@ -44,7 +44,8 @@ def _target_armature(op, context):
 
 def _format_timings(timings: dict) -> str:
     names = (("read_past", "read"), ("sample_scene", "scene"), ("contact_net", "contacts"),
-             ("motion_net", "motion"), ("retarget", "solve"), ("keying", "keys"), ("total", "total"))
+             ("motion_net", "motion"), ("retarget", "solve"), ("keying", "keys"),
+             ("contact_empties", "empties"), ("preview", "preview"), ("total", "total"))
     return " · ".join(f"{label} {timings[k] * 1000:.0f} ms" for k, label in names if k in timings)
 
 
@@ -76,6 +77,10 @@ class CONTACT_FORECAST_OT_forecast(bpy.types.Operator):
     include_collection: bpy.props.StringProperty(name="Include Collection")
     exclude_collection: bpy.props.StringProperty(name="Exclude Collection")
     seed: bpy.props.IntProperty(name="Seed", default=0)
+    contact_empties: bpy.props.BoolProperty(name="Contact Empties", default=True)
+    contact_preview: bpy.props.BoolProperty(name="Contact Map Preview", default=True)
+    preview_joint: bpy.props.StringProperty(
+        name="Preview Joint", description="The model joint whose contact map is shown (empty: the maximum)")
 
     def settings(self, context) -> api.ForecastSettings:
         panel = settings_of(context)
@@ -97,7 +102,10 @@ class CONTACT_FORECAST_OT_forecast(bpy.types.Operator):
                                     if panel.include_collection else None, ""),
             exclude_collection=pick("exclude_collection", panel.exclude_collection.name
                                     if panel.exclude_collection else None, ""),
-            seed=self.seed)
+            seed=self.seed,
+            contact_empties=pick("contact_empties", panel.contact_empties, True),
+            contact_preview=pick("contact_preview", panel.contact_preview, True),
+            preview_joint=pick("preview_joint", panel.preview_joint_choice(), ""))
 
     def execute(self, context):
         panel = settings_of(context)

@@ -4,6 +4,10 @@ The forecast is shown through its own action: a copy of the user's action with t
 after the current frame. While it is shown, the user's action is kept by a fake user (and by the
 record's pointer) and is never modified; Clear reassigns it and removes the copy; Apply writes the
 forecast keys into it, only when asked.
+
+Everything else a forecast makes (its collection, contact empties and their actions, the contact-map
+preview's object, mesh, node group and materials) is listed by ID pointer in the record's "parts"
+and tagged with PART, so Clear removes exactly those, after save and reopen too.
 """
 from __future__ import annotations
 
@@ -15,6 +19,7 @@ from . import keying
 
 RECORD = "contact_forecast"            # on the armature object: the record of its forecast
 OWNER = "contact_forecast_owner"       # on the forecast action: the armature it belongs to
+PART = "contact_forecast_part"         # on every other ID a forecast made: the armature it belongs to
 
 
 @dataclass
@@ -28,6 +33,7 @@ class ForecastRecord:
     frame: int
     end: int
     channels: list              # "data_path|index" of every keyed channel
+    parts: list                 # the other IDs the forecast made (None where deleted by hand)
 
 
 def record_of(obj) -> ForecastRecord | None:
@@ -40,7 +46,12 @@ def record_of(obj) -> ForecastRecord | None:
         created_animation_data=bool(data.get("created_animation_data", False)),
         user_extrapolation=str(data.get("user_extrapolation", "")),
         frame=int(data.get("frame", 0)), end=int(data.get("end", 0)),
-        channels=list(data.get("channels", [])))
+        channels=list(data.get("channels", [])), parts=list(data.get("parts", [])))
+
+
+def is_forecast_part(id_data) -> bool:
+    """True for the objects, meshes, collections... a forecast made besides its action."""
+    return id_data is not None and PART in id_data
 
 
 def is_forecast_action(action) -> bool:
@@ -104,6 +115,48 @@ def finish_record(obj, end: int, channels: list) -> None:
     obj[RECORD]["channels"] = list(channels)
 
 
+def own(obj, *ids) -> None:
+    """Record IDs made for the forecast shown on `obj`, so that Clear removes them."""
+    for id_data in ids:
+        id_data[PART] = obj
+    record = obj[RECORD]
+    record["parts"] = [p for p in record.get("parts", []) if p is not None] + list(ids)
+
+
+def forecast_collection(context, obj):
+    """The collection holding what the forecast on `obj` shows in the scene (made on first use,
+    linked into the scene's own collection)."""
+    for part in obj[RECORD].get("parts", []):
+        if isinstance(part, bpy.types.Collection):
+            return part
+    coll = bpy.data.collections.new(f"{obj.name} [forecast]")
+    context.scene.collection.children.link(coll)
+    own(obj, coll)
+    return coll
+
+
+def _remove_parts(parts: list) -> None:
+    parts = [p for p in parts if p is not None]
+    if not parts:
+        return
+    # What the user put into a forecast collection (objects, collections) survives its removal:
+    # it moves to the scene's own collection.
+    owned = set(parts)
+    for coll in (p for p in parts if isinstance(p, bpy.types.Collection)):
+        objects = [ob for ob in coll.objects if ob not in owned and len(ob.users_collection) == 1]
+        children = [c for c in coll.children if c not in owned]
+        for scene in bpy.data.scenes:
+            if coll not in scene.collection.children_recursive:
+                continue
+            for ob in objects:
+                if scene.collection.objects.get(ob.name) != ob:
+                    scene.collection.objects.link(ob)
+            for child in children:
+                if scene.collection.children.get(child.name) != child:
+                    scene.collection.children.link(child)
+    bpy.data.batch_remove(parts)
+
+
 def clear(obj) -> bool:
     """Remove the forecast of `obj` and show the user's action again. False when there was none."""
     rec = record_of(obj)
@@ -121,6 +174,7 @@ def clear(obj) -> bool:
         ad.action_extrapolation = rec.user_extrapolation
     forecast = rec.forecast_action
     del obj[RECORD]
+    _remove_parts(rec.parts)
     if forecast is not None and forecast.name in bpy.data.actions:
         bpy.data.actions.remove(forecast)
     ad = obj.animation_data

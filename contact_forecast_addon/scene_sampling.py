@@ -77,6 +77,8 @@ def sample_scene(context, armature, center, radius: float, count: int, seed: int
     include_collection: when given, only its objects are sampled (the character's own included, if put
     there on purpose); exclude_collection: its objects are never sampled.
     """
+    from . import ownership
+
     t0 = time.perf_counter()
     depsgraph = context.evaluated_depsgraph_get()
     view_layer = context.view_layer
@@ -105,6 +107,8 @@ def sample_scene(context, armature, center, radius: float, count: int, seed: int
             continue
         if source in exclude or owner in exclude:
             continue
+        if ownership.is_forecast_part(source) or ownership.is_forecast_part(owner):
+            continue                    # a forecast's own preview is not scene
         candidates += 1
         matrix = np.array(inst.matrix_world, np.float64)
         corners = np.array([tuple(c) for c in ob.bound_box], np.float64)

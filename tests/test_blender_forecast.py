@@ -271,7 +271,7 @@ def test_undo_leaves_nothing(blender, walk):
     before, counts = bs.fcurve_snapshot(bpy, walk.animation_data.action), data_counts(bpy)
     bpy.ops.ed.undo_push(message="before the forecast")
     assert bpy.ops.contact_forecast.forecast('EXEC_DEFAULT', True, armature="Hero") == {'FINISHED'}
-    assert len(bpy.data.actions) == 2
+    assert len([x for x in bpy.data.actions if "contact_forecast_owner" in x]) == 1
 
     bpy.ops.ed.undo()
 

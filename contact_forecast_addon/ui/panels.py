@@ -36,6 +36,10 @@ class VIEW3D_PT_contact_forecast(bpy.types.Panel):
         layout.prop(panel, "contact_cleanup")
         layout.prop(panel, "include_collection")
         layout.prop(panel, "exclude_collection")
+        layout.prop(panel, "contact_empties")
+        layout.prop(panel, "contact_preview")
+        if panel.contact_preview:
+            layout.prop(panel, "preview_joint")
 
         info = api.checkpoint_info(context)
         box = layout.box()
