@@ -4,11 +4,11 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: test test-lts bench-model train evaluate venv clean
+.PHONY: test test-lts bench-model train evaluate venv clean extension batch demo bench
 
 # The Blender-facing tests, also run on the LTS bpy wheels (Blender 4.2 and 4.5).
 BLENDER_TESTS := tests/test_extension.py tests/test_joint_maps.py tests/test_retarget.py \
-	$(wildcard tests/test_blender_*.py)
+	tests/test_batch.py tests/test_release.py $(wildcard tests/test_blender_*.py)
 LTS_BPY := 4.2.0 4.5.4
 
 $(STAMP): requirements-dev.txt pyproject.toml
@@ -39,6 +39,30 @@ test-lts:
 bench-model: $(STAMP)
 	$(PY) -m model.bench
 
+# The demo: a generated room with stairs, a chair and a table, a rig walking toward the chair, a
+# headless forecast with the shipped weights; writes demo_out/demo.blend and rendered PNG frames,
+# and fails when the forecast breaks the demo's promises (see demo_out/demo_report.json).
+demo: $(STAMP)
+	zip=$$($(PY) tests/build_extension.py --output-dir dist) && \
+	$(PY) contact_forecast_addon/run.py demo --extension "$$zip" --out demo_out
+
+# The speed of the whole path in Blender: a ~1M-triangle scene, warm and cold forecasts step by
+# step, bulk keying against per-key keyframe_insert (bench_out/bench.json).
+bench: $(STAMP)
+	zip=$$($(PY) tests/build_extension.py --output-dir dist) && \
+	$(PY) contact_forecast_addon/run.py bench --extension "$$zip" --out bench_out
+
+# The versioned zip users install with Install from Disk: dist/<id>-<version>.zip, built and validated
+# by Blender's extension CLI from the bpy wheel.
+extension: $(STAMP)
+	$(PY) tests/build_extension.py --output-dir dist
+
+# The batch command on .blend files, with the extension built from this tree:
+#   make batch BATCH_ARGS="'shots/*.blend' --out results/ --render"
+batch: $(STAMP)
+	zip=$$($(PY) tests/build_extension.py --output-dir dist) && \
+	$(PY) contact_forecast_addon/batch.py --extension "$$zip" $(BATCH_ARGS)
+
 # The shipped `lite` weights from scratch on this 2-core CPU: the synthetic world, stage 1, then
 # stage 2 and its w/o-contact ablation side by side (one thread each). Every stage resumes from
 # its last checkpoint, so running `make train` again after an interruption continues it.
@@ -47,9 +71,9 @@ RUN ?= runs/lite
 TRAIN := $(PY) -m model.train --config lite --data $(DATA) --out $(RUN) --num-points 2048 --resume --no-progress
 train: $(STAMP)
 	@test -f $(DATA)/index.json || $(PY) -m model.data.synthetic --out $(DATA) --sequences 300 --seed 0
-	$(TRAIN) --stage contact --batch-size 8 --stride 10 --epochs 2 --threads 2
-	$(TRAIN) --stage motion --batch-size 16 --epochs 3 --threads 1 > $(RUN)/motion.out 2>&1 & \
-	$(TRAIN) --stage motion --no-contact --batch-size 16 --epochs 3 --threads 1 > $(RUN)/motion_nocontact.out 2>&1; \
+	$(TRAIN) --stage contact --batch-size 8 --stride 10 --epochs 1 --threads 2
+	$(TRAIN) --stage motion --batch-size 16 --epochs 2 --threads 1 > $(RUN)/motion.out 2>&1 & \
+	$(TRAIN) --stage motion --no-contact --batch-size 16 --epochs 2 --threads 1 > $(RUN)/motion_nocontact.out 2>&1; \
 	s=$$?; wait $$! || s=1; cat $(RUN)/motion.out $(RUN)/motion_nocontact.out; exit $$s
 	mkdir -p model/weights
 	cp $(RUN)/contact.safetensors model/weights/contact_lite.safetensors

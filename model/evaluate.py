@@ -162,6 +162,36 @@ def evaluate(dataset, methods: dict, skeleton, batch_size: int = 8, tags: tuple[
     return res
 
 
+def acceptance(res: dict) -> list[tuple[str, bool, str]]:
+    """The training issue's acceptance criteria on these results: (criterion, holds, the figures)."""
+    o, out = res["overall"], []
+
+    def get(name, kind, col):
+        return o[name][kind][col] if name in o else float("nan")
+
+    cv_mean, cv_2s = get("constant_velocity", "path", "mean"), get("constant_velocity", "path", "2.0s")
+    m_mean, m_2s = get("model", "path", "mean"), get("model", "path", "2.0s")
+    out.append(("mean path error <= 0.85 x constant velocity", m_mean <= 0.85 * cv_mean,
+                f"{m_mean:.1f} vs 0.85 x {cv_mean:.1f} = {0.85 * cv_mean:.1f} mm"))
+    out.append(("path error at 2.0 s <= 0.85 x constant velocity", m_2s <= 0.85 * cv_2s,
+                f"{m_2s:.1f} vs 0.85 x {cv_2s:.1f} = {0.85 * cv_2s:.1f} mm"))
+    zv_pose, m_pose = get("zero_velocity", "pose", "mean"), get("model", "pose", "mean")
+    out.append(("mean pose error <= 0.85 x zero velocity", m_pose <= 0.85 * zv_pose,
+                f"{m_pose:.1f} vs 0.85 x {zv_pose:.1f} = {0.85 * zv_pose:.1f} mm"))
+    gt, wo = get("model_gt_contacts", "path", "mean"), get("model_without_contacts", "path", "mean")
+    out.append(("mean path: ground-truth contacts <= predicted contacts < w/o contact", gt <= m_mean < wo,
+                f"{gt:.1f} <= {m_mean:.1f} < {wo:.1f} mm"))
+    cq = res.get("contact_quality", {})
+    if "stage1" in cq and "repeat_last_map" in cq:
+        s1, rep = cq["stage1"], cq["repeat_last_map"]
+        out.append(("stage 1 future contact-map MSE < repeat the last map",
+                    s1["future_map_mse"] < rep["future_map_mse"],
+                    f"{s1['future_map_mse']:.3g} vs {rep['future_map_mse']:.3g}"))
+        out.append(("stage 1 contact F1 > repeat the last map", s1["f1"] > rep["f1"],
+                    f"{s1['f1']:.3f} vs {rep['f1']:.3f}"))
+    return out
+
+
 def markdown(res: dict) -> str:
     """The results as Markdown tables."""
     def table(rows: dict) -> list[str]:
@@ -175,7 +205,9 @@ def markdown(res: dict) -> str:
                     [f"{r['pose'].get(c, float('nan')):.1f}" for c in _COLUMNS]
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
         return lines
-    out = [f"## Forecast error (mm), {res['windows']} test windows", ""] + table(res["overall"])
+    out = ["## Acceptance", "", "| criterion | holds | figures |", "|---|---|---|"]
+    out += [f"| {c} | {'yes' if ok else '**no**'} | {fig} |" for c, ok, fig in acceptance(res)]
+    out += ["", f"## Forecast error (mm), {res['windows']} test windows", ""] + table(res["overall"])
     for tag, rows in res["per_behaviour"].items():
         out += ["", f"### {tag} ({rows['windows']} windows)", ""] + table(rows)
     if res["contact_quality"]:

@@ -1,4 +1,4 @@
-"""Blender for tests: build the extension with Blender's own CLI, install it into the bpy module.
+"""Blender for tests: build the extension with Blender's own CLI (build_extension.py), install it into the bpy module.
 
 Plain helpers (no pytest); the fixtures in conftest.py use them. Two ways to run Blender-side code:
 - in the test process (fast, the default for bpy tests): `isolate_user_resources` before `import bpy`,
@@ -23,7 +23,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+import build_extension as _build
+
+# The build `make extension` runs, shared with the tests.
+REPO_ROOT = _build.REPO_ROOT
+manifest, build_extension, validate_extension = _build.manifest, _build.build_extension, _build.validate_extension
 REPOSITORY = "user_default"  # the user extension repository every Blender has
 
 # Overrides that would win over BLENDER_USER_RESOURCES and leak a developer's own Blender setup into tests.
@@ -59,54 +63,6 @@ class BlenderError(RuntimeError):
 
 def bpy_installed() -> bool:
     return importlib.util.find_spec("bpy") is not None
-
-
-def manifest(source: Path = REPO_ROOT) -> dict:
-    """The parsed blender_manifest.toml of an extension source folder."""
-    with open(Path(source) / "blender_manifest.toml", "rb") as fh:
-        return tomllib.load(fh)
-
-
-def extension_cli() -> Path:
-    """blender_ext.py, the extension CLI shipped inside the bpy wheel (found without importing bpy).
-
-    Its folder is bpy/<major.minor>/scripts/addons_core/bl_pkg/cli/, with the version folder differing
-    between wheels (4.2, 4.5, 5.0), hence the glob.
-    """
-    spec = importlib.util.find_spec("bpy")
-    if spec is None or not spec.submodule_search_locations:
-        raise BlenderError("the bpy module is not installed (pip install bpy==5.0.1)")
-    for location in spec.submodule_search_locations:
-        found = sorted(Path(location).glob("*/scripts/addons_core/bl_pkg/cli/blender_ext.py"))
-        if found:
-            return found[-1]
-    raise BlenderError(f"no bl_pkg/cli/blender_ext.py inside the bpy package at "
-                       f"{list(spec.submodule_search_locations)}")
-
-
-def run_extension_cli(*args: str) -> str:
-    """Run Blender's extension CLI under this Python; returns its output, raises BlenderError on failure."""
-    proc = subprocess.run([sys.executable, str(extension_cli()), *args],
-                          capture_output=True, text=True, timeout=120)
-    output = proc.stdout + proc.stderr
-    if proc.returncode != 0:
-        raise BlenderError(f"blender_ext.py {' '.join(args)} failed (exit {proc.returncode}):\n{output}")
-    return output
-
-
-def build_extension(output_dir: Path, source: Path = REPO_ROOT) -> Path:
-    """Build the extension zip of `source` into `output_dir`; returns the zip's path."""
-    output_dir = Path(output_dir)
-    output_dir.mkdir(parents=True, exist_ok=True)  # the CLI fails when the output folder is missing
-    data = manifest(source)
-    zip_path = output_dir / f"{data['id']}-{data['version']}.zip"
-    run_extension_cli("build", "--source-dir", str(source), "--output-filepath", str(zip_path))
-    return zip_path
-
-
-def validate_extension(path: Path) -> str:
-    """Validate a source folder or a built zip (the manifest and the archive's layout)."""
-    return run_extension_cli("validate", str(path))
 
 
 def isolate_user_resources(path: Path, environ: dict | None = None) -> None:

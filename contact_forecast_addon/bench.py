@@ -1,0 +1,152 @@
+"""The speed of the whole path in Blender (bpy): a fixed scene of about a million triangles and the
+demo's skinned character, timed step by step.
+
+The scene is the demo's room and walk, plus a floor under it subdivided by a modifier and a
+high-poly prop instanced from a collection around the character, so the sampling has to read
+modifier-evaluated meshes and instances. `run_bench` times warm forecasts (median per step), and
+bulk keying against per-key `keyframe_insert`; the cold forecast (torch import and weight loading)
+is timed by the runner in a fresh process on the saved file.
+"""
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+
+from ..model.data.demo import demo_world
+from .demo import build_demo
+
+STEPS = ("read_past", "sample_scene", "contact_maps", "contact_net", "motion_net", "retarget",
+         "contact_cleanup", "keying", "contact_empties", "preview", "total")
+
+
+def _ground(bpy, centre, size: float, levels: int, collection):
+    mesh = bpy.data.meshes.new("Bench ground")
+    h = size / 2
+    cx, cy, cz = centre
+    mesh.from_pydata([(cx - h, cy - h, cz), (cx + h, cy - h, cz), (cx + h, cy + h, cz), (cx - h, cy + h, cz)],
+                     [], [(0, 1, 2, 3)])
+    obj = bpy.data.objects.new("Bench ground", mesh)
+    collection.objects.link(obj)
+    mod = obj.modifiers.new("Subdivision", 'SUBSURF')
+    mod.subdivision_type = 'SIMPLE'
+    mod.levels = mod.render_levels = levels
+    return obj
+
+
+def _prop_collection(bpy, subdivisions: int):
+    import bmesh
+
+    props = bpy.data.collections.new("Bench props")
+    mesh = bpy.data.meshes.new("Bench prop")
+    bm = bmesh.new()
+    bmesh.ops.create_icosphere(bm, subdivisions=subdivisions, radius=0.25)
+    bm.to_mesh(mesh)
+    bm.free()
+    props.objects.link(bpy.data.objects.new("Bench prop", mesh))
+    return props
+
+
+def build_bench_scene(bpy, seed: int = 0, ground_levels: int = 9, prop_subdivisions: int = 6,
+                      instances: int = 24) -> dict:
+    """The demo scene plus ~1M triangles near the character. Returns the demo's objects, the
+    forecast frame and the evaluated triangle count."""
+    world = demo_world(seed)
+    made = build_demo(bpy, world)
+    scene = bpy.context.scene
+    extra = bpy.data.collections.new("Bench geometry")
+    scene.collection.children.link(extra)
+    root = world.joints[world.forecast_frame, 0]
+    _ground(bpy, (root[0], root[1], -0.02), 12.0, ground_levels, extra)
+    props = _prop_collection(bpy, prop_subdivisions)
+    rng = np.random.default_rng(seed)
+    for i in range(instances):
+        empty = bpy.data.objects.new(f"Bench prop instance {i}", None)
+        empty.instance_type = 'COLLECTION'
+        empty.instance_collection = props
+        a, r = rng.uniform(0, 2 * np.pi), rng.uniform(0.8, 2.4)
+        empty.location = (root[0] + r * np.cos(a), root[1] + r * np.sin(a), root[2] + rng.uniform(0.5, 1.8))
+        extra.objects.link(empty)
+    return {**made, "frame": world.forecast_frame + 2, "triangles": evaluated_triangles(bpy)}
+
+
+def evaluated_triangles(bpy) -> int:
+    """Triangles of every visible evaluated mesh instance in the scene (modifiers and instances included)."""
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    total = 0
+    counted = {}
+    for inst in depsgraph.object_instances:
+        obj = inst.object
+        if obj.type != 'MESH':
+            continue
+        key = obj.data.name
+        if key not in counted:
+            mesh = obj.data
+            mesh.calc_loop_triangles()
+            counted[key] = len(mesh.loop_triangles)
+        total += counted[key]
+    return total
+
+
+def time_forecasts(bpy, api, rig, frame: int, runs: int = 7) -> dict:
+    """Median seconds per step over `runs` warm forecasts (after one that loads the model).
+    Contact cleanup is the retargeting time with cleanup on minus off."""
+    settings = api.ForecastSettings()
+    api.forecast(bpy.context, rig, frame=frame, settings=settings)          # warm-up: loads the model
+    samples = {k: [] for k in STEPS}
+    for cleanup in (True, False):
+        for _ in range(runs):
+            settings.contact_cleanup = cleanup
+            t0 = time.perf_counter()
+            result = api.forecast(bpy.context, rig, frame=frame, settings=settings)
+            wall = time.perf_counter() - t0
+            if not cleanup:
+                samples.setdefault("retarget_without_cleanup", []).append(result.timings.get("retarget", 0.0))
+                continue
+            for k in STEPS:
+                if k in result.timings:
+                    samples[k].append(float(result.timings[k]))
+            samples.setdefault("wall", []).append(wall)
+    med = {k: statistics.median(v) for k, v in samples.items() if v}
+    med["contact_cleanup"] = max(0.0, med.get("retarget", 0.0) - med.pop("retarget_without_cleanup", 0.0))
+    api.clear(bpy.context, rig)
+    return med
+
+
+def time_keying(bpy, rig, frames: int = 60) -> dict:
+    """Keying the rig's rotations over `frames` frames: the add-on's bulk helper against one
+    `keyframe_insert` per bone, channel group and frame (on a scratch copy of the rig)."""
+    from . import keying
+
+    scene = bpy.context.scene
+    copy = rig.copy()
+    copy.animation_data_clear()
+    scene.collection.objects.link(copy)
+    bones = list(copy.pose.bones)
+    start = scene.frame_current
+    keys = 0
+    t0 = time.perf_counter()
+    for f in range(start + 1, start + frames + 1):
+        for pb in bones:
+            pb.rotation_quaternion = (1.0, 0.0, 0.0, 0.0)
+            pb.keyframe_insert("rotation_quaternion", frame=f)
+            keys += 4
+    per_key = time.perf_counter() - t0
+    copy.animation_data_clear()
+    action = bpy.data.actions.new("Bench bulk")
+    keying.assign_action(copy, action)
+    bag = keying.channelbag(copy, action)
+    t0 = time.perf_counter()
+    xs = np.arange(start + 1, start + frames + 1, dtype=np.float64)
+    for pb in bones:
+        path = pb.path_from_id("rotation_quaternion")
+        for i in range(4):
+            fc = keying.ensure_fcurve(bag, path, i, pb.name)
+            keying.add_keys(fc, xs, np.full(frames, 1.0 if i == 0 else 0.0))
+    bulk = time.perf_counter() - t0
+    copy.animation_data_clear()
+    bpy.data.actions.remove(action)
+    bpy.data.objects.remove(copy)
+    return {"keys": keys, "per_key_keyframe_insert_s": per_key, "bulk_s": bulk,
+            "speedup": per_key / max(bulk, 1e-9)}
