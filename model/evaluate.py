@@ -79,19 +79,29 @@ def _summarise_plausibility(rows: list[dict]) -> dict:
 
 def contact_quality(pred_maps, pred_points, true_maps, labels, label_xyz, eps) -> dict:
     """Stage-1 quality for a batch. pred_maps, true_maps [B, T, J, N]; pred_points [B, T, J, 4];
-    labels [B, T, J] bool (the generator's), label_xyz [B, T, J, 3] (centred like the points)."""
+    labels [B, T, J] bool (the generator's), label_xyz [B, T, J, 3] (centred like the points).
+
+    Flags are the product's rule (largest map value > eps), scored against the generator's labels
+    (tp/fp/fn) and against the same rule applied to the true future maps (map_tp/map_fp/map_fn)."""
     flag = pred_maps.max(axis=-1) > eps
+    true_flag = true_maps.max(axis=-1) > eps
     tp = float((flag & labels).sum()); fp = float((flag & ~labels).sum()); fn = float((~flag & labels).sum())
     both = flag & labels
     err = np.linalg.norm(pred_points[..., :3] - label_xyz, axis=-1)[both] * 1000
     return {"tp": tp, "fp": fp, "fn": fn, "point_err_mm": err.tolist(),
+            "map_tp": float((flag & true_flag).sum()), "map_fp": float((flag & ~true_flag).sum()),
+            "map_fn": float((~flag & true_flag).sum()),
             "mse_sum": float(((pred_maps - true_maps) ** 2).sum()), "mse_count": float(true_maps.size)}
 
 
 def _f1(acc: dict) -> dict:
-    p = acc["tp"] / max(acc["tp"] + acc["fp"], 1.0)
-    r = acc["tp"] / max(acc["tp"] + acc["fn"], 1.0)
-    return {"precision": p, "recall": r, "f1": 2 * p * r / max(p + r, 1e-12),
+    def prf(tp, fp, fn):
+        p, r = tp / max(tp + fp, 1.0), tp / max(tp + fn, 1.0)
+        return p, r, 2 * p * r / max(p + r, 1e-12)
+
+    p, r, f1 = prf(acc["tp"], acc["fp"], acc["fn"])
+    _, _, map_f1 = prf(acc["map_tp"], acc["map_fp"], acc["map_fn"])
+    return {"precision": p, "recall": r, "f1": f1, "f1_vs_true_map_flags": map_f1,
             "contact_point_error_mm": float(np.mean(acc["point_err_mm"])) if acc["point_err_mm"] else float("nan"),
             "future_map_mse": acc["mse_sum"] / max(acc["mse_count"], 1.0)}
 
@@ -106,7 +116,8 @@ def evaluate(dataset, methods: dict, skeleton, batch_size: int = 8, tags: tuple[
     root = skeleton.root
     path, pose = defaultdict(list), defaultdict(list)
     window_tags, plaus = [], defaultdict(list)
-    cq = {k: {"tp": 0.0, "fp": 0.0, "fn": 0.0, "point_err_mm": [], "mse_sum": 0.0, "mse_count": 0.0}
+    cq = {k: {"tp": 0.0, "fp": 0.0, "fn": 0.0, "map_tp": 0.0, "map_fp": 0.0, "map_fn": 0.0,
+              "point_err_mm": [], "mse_sum": 0.0, "mse_count": 0.0}
           for k in ("stage1", "repeat_last_map")}
     bar = None
     if progress:
@@ -134,7 +145,7 @@ def evaluate(dataset, methods: dict, skeleton, batch_size: int = 8, tags: tuple[
                 q = contact_quality(out.contact_maps, out.contact_points, true_maps, labels,
                                     batch["contact_points"][:, past:, :, :3], eps)
                 acc = cq["stage1" if name == "model" else "repeat_last_map"]
-                for k in ("tp", "fp", "fn", "mse_sum", "mse_count"):
+                for k in ("tp", "fp", "fn", "map_tp", "map_fp", "map_fn", "mse_sum", "mse_count"):
                     acc[k] += q[k]
                 acc["point_err_mm"] += q["point_err_mm"]
         if bar is not None:
@@ -212,10 +223,10 @@ def markdown(res: dict) -> str:
         out += ["", f"### {tag} ({rows['windows']} windows)", ""] + table(rows)
     if res["contact_quality"]:
         out += ["", "## Contact quality (future frames, against the generator's labels)", "",
-                "| predictor | precision | recall | F1 | contact-point error (mm) | future map MSE |",
-                "|---|---|---|---|---|---|"]
+                "| predictor | precision | recall | F1 | F1 vs true-map flags | contact-point error (mm) | future map MSE |",
+                "|---|---|---|---|---|---|---|"]
         for k, q in res["contact_quality"].items():
-            out.append(f"| {k} | {q['precision']:.3f} | {q['recall']:.3f} | {q['f1']:.3f} | "
+            out.append(f"| {k} | {q['precision']:.3f} | {q['recall']:.3f} | {q['f1']:.3f} | {q['f1_vs_true_map_flags']:.3f} | "
                        f"{q['contact_point_error_mm']:.1f} | {q['future_map_mse']:.5f} |")
     out += ["", "## Physical plausibility of the predicted motion", "",
             "| method | stance slide mean (mm/frame) | p95 | depth below surface mean (mm) | max | frames > 2 cm deep (%) |",

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 import blender_env
+import blender_scenes as bs
 
 _USER_RESOURCES = pytest.StashKey[str]()
 
@@ -54,3 +55,24 @@ def blender_scene(blender):
     # read_homefile keeps the preferences, so the add-on stays enabled (read_factory_settings would not).
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     return bpy.context.scene
+
+
+@pytest.fixture(scope="module")
+def weights(blender, tmp_path_factory):
+    """Small random checkpoints (N = 256), chosen in the add-on's preferences, for a test module."""
+    yield from bs.chosen_weights(blender, tmp_path_factory.mktemp("weights"), num_points=256)
+
+
+@pytest.fixture
+def walk(blender, blender_scene, weights):
+    """A 30 fps scene: the test character walking on a floor, at frame 60, with random weights chosen."""
+    bpy = blender.bpy
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = 30, 1.0
+    scene.frame_start, scene.frame_end = 1, 200
+    rig = bs.build_rig(bpy)
+    bs.key_walk(bpy, rig)
+    bs.add_floor(bpy)
+    scene.frame_set(60)
+    return rig
+

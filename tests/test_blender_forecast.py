@@ -14,26 +14,6 @@ from blender_env import RecordingLayout
 J = forecast_rigs.JOINTS.index
 
 
-@pytest.fixture(scope="module")
-def weights(blender, tmp_path_factory):
-    """Small random checkpoints, chosen in the add-on's preferences."""
-    yield from bs.chosen_weights(blender, tmp_path_factory.mktemp("weights"), num_points=256)
-
-
-@pytest.fixture
-def walk(blender, blender_scene, weights):
-    """A 30 fps scene: the test character walking on a floor, at frame 60."""
-    bpy = blender.bpy
-    scene = bpy.context.scene
-    scene.render.fps, scene.render.fps_base = 30, 1.0
-    scene.frame_start, scene.frame_end = 1, 200
-    rig = bs.build_rig(bpy)
-    bs.key_walk(bpy, rig)
-    bs.add_floor(bpy)
-    scene.frame_set(60)
-    return rig
-
-
 def api(blender):
     return blender.submodule("contact_forecast_addon.api")
 

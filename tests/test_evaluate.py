@@ -51,10 +51,13 @@ def test_contact_quality_counts_flags_and_measures_point_error_by_hand():
     labels[0, :, 7] = True
     xyz = np.zeros((1, 2, 22, 3), np.float32)
     xyz[0, 0, 7] = [1.0, 0.03, 0.04]                                   # 5 cm from the predicted point
-    q = evaluate.contact_quality(maps, points, np.zeros_like(maps), labels, xyz, eps=0.32)
+    true_maps = np.zeros_like(maps)
+    true_maps[0, 1, 8, 0] = 0.5   # by the true maps, only joint 8 at frame 1 is within the distance
+    q = evaluate.contact_quality(maps, points, true_maps, labels, xyz, eps=0.32)
     assert (q["tp"], q["fp"], q["fn"]) == (1, 1, 1)
+    assert (q["map_tp"], q["map_fp"], q["map_fn"]) == (1, 1, 0)
     assert q["point_err_mm"] == pytest.approx([50.0])
-    assert q["mse_sum"] == pytest.approx(2 * 0.81) and q["mse_count"] == maps.size
+    assert q["mse_sum"] == pytest.approx(2 * 0.81 + 0.5 ** 2) and q["mse_count"] == maps.size
 
 
 @pytest.fixture(scope="module")
