@@ -17,8 +17,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from . import (contact_empties, contact_preview, joint_maps, keying, ownership, retarget, rig_read, rotations,
-               scene_sampling, status)
+from . import (contact_empties, contact_preview, joint_maps, keying, ownership, retarget, rig_read, rigify,
+               rotations, scene_sampling, status)
 from .errors import ForecastError
 
 __all__ = ["ForecastSettings", "ForecastResult", "ForecastError", "forecast", "key_prediction",
@@ -139,11 +139,6 @@ def resolve_joint_map(obj, choice: str = AUTO, rig=None) -> joint_maps.ResolvedJ
         spec = joint_maps.read_joint_map_file(bpy.path.abspath(choice))
     else:
         spec = joint_maps.preset(choice)
-    if spec.rigify:
-        raise ForecastError(
-            f"Armature {name} is a Rigify generated rig: its deform bones follow its controls through "
-            f"constraints, and keying it through its FK controls is not supported yet. Forecast on a "
-            f"rig without constraints (e.g. its metarig, or a baked deform-bone copy)")
     resolved = joint_maps.resolve_joint_map(spec, desc, f"armature {name}")
     resolved.warnings.extend(joint_maps.validate_rest_pose(resolved, desc, f"armature {name}"))
     return resolved
@@ -260,7 +255,8 @@ class _Prepared:
     obj: object
     rig: retarget.RigArrays
     jmap: joint_maps.ResolvedJointMap
-    plan: retarget.DrivePlan
+    plan: retarget.DrivePlan         # solved on plan.rig: the rig, or a Rigify rig's DEF- bones as in its metarig
+    controls: rigify.RigifyControls | None   # a Rigify rig's FK controls, which are keyed instead
     frame: int
     scene_fps: float
     count: int
@@ -268,18 +264,35 @@ class _Prepared:
     timings: dict
 
 
+@dataclass
+class _Keys:
+    """What a forecast writes: the local basis [K, N, 4, 4] of `bones` (indices) at each keyed frame,
+    the bones whose location is keyed even where the user's action keys none, and custom properties
+    (bone name, property, values [K], value at the last observed frame)."""
+    bones: list
+    basis: np.ndarray
+    located: set
+    properties: list = field(default_factory=list)
+
+
 def _prepare(context, armature, frame, settings: ForecastSettings, frames: int, model_fps: float) -> _Prepared:
     obj = _armature(context, armature)
     t0 = time.perf_counter()
     rig = rig_read.rig_arrays(obj)
     jmap = resolve_joint_map(obj, settings.joint_map, rig)
-    plan = retarget.build_drive_plan(jmap, rig, f"armature {obj.name!r}")
-    rig_read.check_bones_can_be_keyed(obj, rig, plan.keyed, jmap)
+    controls = None
+    if jmap.spec.rigify:
+        controls = rigify.rigify_controls(obj, rig)
+        plan = retarget.build_drive_plan(jmap, rigify.logical_rig(rig), f"armature {obj.name!r}")
+        rig_read.check_bones_can_be_keyed(obj, rig, controls.bones, jmap, inheritance=False)
+    else:
+        plan = retarget.build_drive_plan(jmap, rig, f"armature {obj.name!r}")
+        rig_read.check_bones_can_be_keyed(obj, rig, plan.keyed, jmap)
     scene = context.scene
     fps = rig_read.scene_fps(scene)
     frame = scene.frame_current if frame is None else int(frame)
     count = retarget.forecast_frame_count(frames, fps, model_fps)
-    return _Prepared(obj, rig, jmap, plan, frame, fps, count, list(jmap.warnings),
+    return _Prepared(obj, rig, jmap, plan, controls, frame, fps, count, list(jmap.warnings),
                      {"joint_map": time.perf_counter() - t0})
 
 
@@ -471,7 +484,7 @@ def _key(context, prep: _Prepared, window, joints_units, contact_points_m, model
     obj = prep.obj
     try:
         t0 = time.perf_counter()
-        keyed, basis = _solve(prep, window, joints_units, contact_points_m, model_fps, settings)
+        keyed, keys = _solve(context, prep, window, joints_units, contact_points_m, model_fps, settings)
         prep.timings["retarget"] = time.perf_counter() - t0
     except BaseException:
         if rec is not None:
@@ -483,11 +496,11 @@ def _key(context, prep: _Prepared, window, joints_units, contact_points_m, model
     key_frames = prep.frame + np.arange(1, prep.count + 1, dtype=np.float64)
     action, bag = ownership.create_forecast_action(obj, prep.frame)
     try:
-        channels = _write_keys(obj, bag, prep.plan, window.state, basis, prep.frame, key_frames)
+        channels, user_values = _write_keys(obj, bag, keys, window.state, prep.frame, key_frames)
     except BaseException:
         ownership.clear(obj)                # leave no half-written forecast behind
         raise
-    ownership.finish_record(obj, prep.frame + prep.count, channels)
+    ownership.finish_record(obj, prep.frame + prep.count, channels, user_values)
     prep.timings["keying"] = time.perf_counter() - t1
     mpu = window.metres_per_unit
     return ForecastResult(
@@ -498,10 +511,13 @@ def _key(context, prep: _Prepared, window, joints_units, contact_points_m, model
         warnings=prep.warnings)
 
 
-def _solve(prep: _Prepared, window, joints_units, contact_points_m, model_fps, settings):
-    """The joints to key at each scene frame [K, J, 3] (world, scene units) and the keyed bones'
-    local basis matrices [K, B, 4, 4]: eased out of the past, resampled, solved, contacts pinned."""
+def _solve(context, prep: _Prepared, window, joints_units, contact_points_m, model_fps, settings):
+    """The joints to key at each scene frame [K, J, 3] (world, scene units) and the _Keys that pose the
+    rig there: eased out of the past, resampled, solved, contacts pinned; on a Rigify rig, solved on
+    its DEF- bones and driven through its FK controls."""
     plan, state = prep.plan, window.state
+    # A Rigify rig's DEF- bones are posed by constraints: solve them as if keyed where they are.
+    last_basis = state.basis if prep.controls is None else retarget.plain_basis(plan.rig, state.pose, plan.keyed)
     mpu = window.metres_per_unit
     past_units = window.joints / mpu
     blended = retarget.blend_from_past(past_units, joints_units, settings.blend_frames)
@@ -517,7 +533,7 @@ def _solve(prep: _Prepared, window, joints_units, contact_points_m, model_fps, s
     joints_arm = to_armature(keyed)
     joints_last = prep.jmap.joints_from_heads(state.pose[:, :3, 3])
     rots = retarget.solve_rotations(plan, state.pose, joints_last, joints_arm)
-    basis, pose = retarget.compose_pose(plan, state.basis, rots, joints_arm[:, 0])
+    basis, pose = retarget.compose_pose(plan, last_basis, rots, joints_arm[:, 0])
     if settings.contact_cleanup:
         # distances in armature units (scene units over the object's scale) per metre
         arm_units = 1.0 / (mpu * np.cbrt(abs(np.linalg.det(state.matrix_world[:3, :3]))))
@@ -528,11 +544,21 @@ def _solve(prep: _Prepared, window, joints_units, contact_points_m, model_fps, s
                 contacts[:, joint, 3] > 0.5, points_arm[:, joint], ramp=3, split=0.05 * arm_units,
                 start=state.pose[effector, :3, 3], near=0.02 * arm_units))
         rots = retarget.apply_contact_ik(plan, rots, pose, pins)
-        basis, pose = retarget.compose_pose(plan, state.basis, rots, joints_arm[:, 0])
+        basis, pose = retarget.compose_pose(plan, last_basis, rots, joints_arm[:, 0])
     if not np.isfinite(basis[:, plan.keyed]).all():
         raise ForecastError(f"The forecast of armature {prep.obj.name!r} could not be solved into bone "
                             f"rotations (non-finite values): check the rig's scale and rest pose")
-    return keyed, basis
+    if prep.controls is None:
+        return keyed, _Keys(plan.keyed, basis[:, plan.keyed], {plan.location_bone})
+    controls = prep.controls
+    targets = rigify.tracker_targets(controls, pose, state.pose)
+    frames = prep.frame + np.arange(1, prep.count + 1, dtype=np.float64)
+    control_basis, switches = rigify.drive_controls(context, prep.obj, prep.rig, controls, targets, state.basis,
+                                                    prep.frame, frames)
+    located = {b for b, moved in zip(controls.driven, controls.translated) if moved}
+    properties = [(bone, prop, np.full(len(frames), rigify.FK), value)
+                  for (bone, prop), value in zip(controls.switches, switches)]
+    return keyed, _Keys(controls.bones, control_basis, located, properties)
 
 
 def _contacts_in_units(cp, mpu):
@@ -541,16 +567,29 @@ def _contacts_in_units(cp, mpu):
     return out
 
 
-def _write_keys(obj, bag, plan, state, basis, frame, key_frames) -> list:
-    """Key every keyed bone's transform channels; returns the channels written ("path|index")."""
-    rig = plan.rig
+def _write_keys(obj, bag, keys: _Keys, state, frame, key_frames) -> tuple[list, dict]:
+    """Key the transform channels of keys.bones and its custom properties. Returns the channels written
+    ("path|index") and, for those the user's action does not animate, their value before the forecast."""
+    import bpy
+
     existing = {(fc.data_path, fc.array_index) for fc in bag.fcurves}
-    channels = []
-    for b in plan.keyed:
-        name = rig.names[b]
-        pb = obj.pose.bones[name]
+    channels, user_values = [], {}
+
+    def key(path, index, group, values, current):
+        fc = keying.find_fcurve(bag, path, index)
+        if fc is None:
+            user_values[f"{path}|{index}"] = float(current)
+            fc = keying.ensure_fcurve(bag, path, index, group)
+        for mod in list(fc.modifiers):
+            fc.modifiers.remove(mod)
+        keying.replace_after(fc, frame, key_frames, values, float(current))
+        channels.append(f"{path}|{index}")
+
+    for j, b in enumerate(keys.bones):
+        pb = obj.pose.bones[obj.data.bones[b].name]
+        basis = keys.basis[:, j]
         mode = state.rotation_modes[b]
-        r = retarget.rotation_of_basis(basis[:, b])
+        r = retarget.rotation_of_basis(basis)
         if mode == 'QUATERNION':
             prev = rotations.normalize(state.quaternion[b])
             values = rotations.continuous_quaternions(rotations.matrix_to_quaternion(r), prev)
@@ -563,20 +602,18 @@ def _write_keys(obj, bag, plan, state, basis, frame, key_frames) -> list:
             values = rotations.continuous_eulers(r, state.euler[b], mode)
             write = [("rotation_euler", values, state.euler[b])]
         loc_path, scale_path = pb.path_from_id("location"), pb.path_from_id("scale")
-        if b == plan.location_bone or any((loc_path, i) in existing for i in range(3)):
-            write.append(("location", basis[:, b, :3, 3], state.location[b]))
+        if b in keys.located or any((loc_path, i) in existing for i in range(3)):
+            write.append(("location", basis[:, :3, 3], state.location[b]))
         if any((scale_path, i) in existing for i in range(3)):
             write.append(("scale", np.broadcast_to(state.scale[b], (len(key_frames), 3)), state.scale[b]))
         for prop, values, current in write:
             path = pb.path_from_id(prop)
             for i in range(values.shape[1]):
-                fc = keying.ensure_fcurve(bag, path, i, name)
-                if len(fc.modifiers):
-                    for mod in list(fc.modifiers):
-                        fc.modifiers.remove(mod)
-                keying.replace_after(fc, frame, key_frames, values[:, i], float(current[i]))
-                channels.append(f"{path}|{i}")
-    return channels
+                key(path, i, pb.name, values[:, i], current[i])
+    for bone, prop, values, current in keys.properties:
+        path = f'{obj.pose.bones[bone].path_from_id()}["{bpy.utils.escape_identifier(prop)}"]'
+        key(path, 0, bone, values, current)
+    return channels, user_values
 
 
 # -- clear and apply ---------------------------------------------------------------------------------------------

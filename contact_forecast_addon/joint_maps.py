@@ -48,7 +48,7 @@ class JointMapSpec:
     skeleton: str = "smplx22"
     prefix: str = ""        # regex stripped from rig bone names before matching
     description: str = ""
-    rigify: bool = False    # a Rigify generated rig: its deform bones follow controls
+    rigify: bool = False    # a Rigify generated rig: read from its DEF- bones, keyed on its FK controls (rigify.py)
     priority: int = 100
     path: str = ""          # the file it came from
 

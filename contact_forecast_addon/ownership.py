@@ -34,6 +34,8 @@ class ForecastRecord:
     end: int
     channels: list              # "data_path|index" of every keyed channel
     parts: list                 # the other IDs the forecast made (None where deleted by hand)
+    user_values: dict | None = None   # "data_path|index" -> value, for keyed channels the user's action does
+                                      # not animate: what they were before the forecast animated them
 
 
 def record_of(obj) -> ForecastRecord | None:
@@ -46,7 +48,8 @@ def record_of(obj) -> ForecastRecord | None:
         created_animation_data=bool(data.get("created_animation_data", False)),
         user_extrapolation=str(data.get("user_extrapolation", "")),
         frame=int(data.get("frame", 0)), end=int(data.get("end", 0)),
-        channels=list(data.get("channels", [])), parts=list(data.get("parts", [])))
+        channels=list(data.get("channels", [])), parts=list(data.get("parts", [])),
+        user_values=dict(zip(data.get("user_channels", []), data.get("user_values", []))))
 
 
 def is_forecast_part(id_data) -> bool:
@@ -71,6 +74,7 @@ def user_action(obj):
 def show_user_action(obj, rec: ForecastRecord) -> None:
     """Temporarily show the user's action (to read the past from it); `show_forecast` undoes it."""
     keying.assign_action(obj, rec.user_action, rec.user_slot)
+    _restore_user_values(obj, rec)
 
 
 def show_forecast(obj, rec: ForecastRecord) -> None:
@@ -110,9 +114,43 @@ def create_forecast_action(obj, frame: int):
     return forecast, keying.channelbag(obj, forecast)
 
 
-def finish_record(obj, end: int, channels: list) -> None:
+def finish_record(obj, end: int, channels: list, user_values: dict | None = None) -> None:
+    """The forecast's last frame, its keyed channels ("data_path|index"), and the values of those the
+    user's action does not animate (the forecast's action sets them; Clear puts these back)."""
     obj[RECORD]["end"] = int(end)
     obj[RECORD]["channels"] = list(channels)
+    values = user_values or {}
+    obj[RECORD]["user_channels"] = list(values)
+    obj[RECORD]["user_values"] = [float(v) for v in values.values()]
+
+
+def _set_channel(obj, path: str, index: int, value: float) -> None:
+    """Set what the F-curve (path, index) of `obj` animates; a property that no longer exists is skipped."""
+    try:
+        if path.endswith('"]'):                             # a custom property: owner["name"]
+            cut = path.rindex('["')
+            owner = obj.path_resolve(path[:cut]) if cut else obj
+            key = path[cut + 2:-2].replace('\\"', '"').replace('\\\\', '\\')
+            if key in owner.keys():
+                owner[key] = type(owner[key])(value)
+            return
+        owner_path, _, prop = path.rpartition(".")
+        owner = obj.path_resolve(owner_path) if owner_path else obj
+        current = getattr(owner, prop)
+        if hasattr(current, "__setitem__"):
+            current[index] = value
+        else:
+            setattr(owner, prop, type(current)(value))
+    except (ValueError, AttributeError, KeyError, TypeError):
+        pass
+
+
+def _restore_user_values(obj, rec: ForecastRecord) -> None:
+    for entry, value in (rec.user_values or {}).items():
+        path, _, index = entry.rpartition("|")
+        _set_channel(obj, path, int(index), value)
+    if rec.user_values:
+        obj.update_tag()                # drivers reading custom properties run again
 
 
 def own(obj, *ids) -> None:
@@ -168,6 +206,7 @@ def clear(obj) -> bool:
             keying.assign_action(obj, rec.user_action, rec.user_slot)
         else:
             ad.action = None
+    _restore_user_values(obj, rec)
     if rec.user_action is not None:
         rec.user_action.use_fake_user = rec.user_fake_user
     if rec.user_extrapolation and ad is not None:

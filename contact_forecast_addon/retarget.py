@@ -231,6 +231,21 @@ def solve_rotations(plan: DrivePlan, last_pose: np.ndarray, joints_last: np.ndar
     return {b: r @ last_pose[b, :3, :3] for b, r in delta.items()}
 
 
+def plain_basis(rig: RigArrays, pose: np.ndarray, bones) -> np.ndarray:
+    """Local basis matrices [B, 4, 4] that give `bones` their armature-space poses `pose` [B, 4, 4]
+    under plain inheritance (the formula above; identity for the other bones). For bones posed by
+    constraints this is their pose as if keyed: compose_pose then carries each rigidly with its
+    parent, as it was posed."""
+    bones = np.asarray(bones, int)
+    parents = rig.parents[bones]
+    frames = rig.rest[bones].copy()
+    child = parents >= 0
+    frames[child] = pose[parents[child]] @ np.linalg.inv(rig.rest[parents[child]]) @ rig.rest[bones[child]]
+    out = np.broadcast_to(np.eye(4), pose.shape).copy()
+    out[bones] = np.linalg.solve(frames, pose[bones])
+    return out
+
+
 def compose_pose(plan: DrivePlan, last_basis: np.ndarray, rotations: dict[int, np.ndarray],
                  root_target: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """Forward kinematics of the keyed bones: local basis [T, B, 4, 4] and pose [T, B, 4, 4].

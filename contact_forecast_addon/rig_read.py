@@ -17,7 +17,7 @@ from .joint_maps import ResolvedJointMap, RigDescription
 from .retarget import RigArrays, past_frames
 
 
-def _matrices(collection, prop: str, count: int) -> np.ndarray:
+def matrices(collection, prop: str, count: int) -> np.ndarray:
     """foreach_get of 4×4 matrices (column-major in RNA) → [count, 4, 4] row-major float64."""
     buf = np.empty(count * 16, np.float32)
     collection.foreach_get(prop, buf)
@@ -30,7 +30,7 @@ def rig_arrays(obj) -> RigArrays:
     index = {n: i for i, n in enumerate(names)}
     parents = np.array([index[b.parent.name] if b.parent else -1 for b in bones])
     connected = np.array([bool(b.use_connect) for b in bones])
-    return RigArrays(names=names, parents=parents, rest=_matrices(bones, "matrix_local", len(bones)),
+    return RigArrays(names=names, parents=parents, rest=matrices(bones, "matrix_local", len(bones)),
                      connected=connected)
 
 
@@ -72,7 +72,7 @@ def read_state(obj, depsgraph) -> RigState:
     pbs = ev.pose.bones
     n = len(pbs)
     return RigState(
-        pose=_matrices(pbs, "matrix", n), basis=_matrices(pbs, "matrix_basis", n),
+        pose=matrices(pbs, "matrix", n), basis=matrices(pbs, "matrix_basis", n),
         matrix_world=np.array(ev.matrix_world, np.float64),
         rotation_modes=[pb.rotation_mode for pb in obj.pose.bones],
         quaternion=_values(pbs, "rotation_quaternion", n, 4), euler=_values(pbs, "rotation_euler", n, 3),
@@ -173,19 +173,26 @@ def _may_move(obj) -> bool:
     return False
 
 
-def check_bones_can_be_keyed(obj, rig: RigArrays, bones, jmap: ResolvedJointMap) -> None:
-    """Refuse bones whose transform is not theirs to key: constraints, drivers, unusual inheritance."""
+def check_bones_can_be_keyed(obj, rig: RigArrays, bones, jmap: ResolvedJointMap, inheritance: bool = True) -> None:
+    """Refuse bones whose transform is not theirs to key: constraints, drivers, and (with
+    `inheritance`) inheritance the solve does not model. A refusal names every constrained bone."""
     names = [rig.names[b] for b in bones]
     mapped = set(jmap.bones.values()) | set(jmap.spine_chain)
+    constrained = []
     for name in names:
-        pb = obj.pose.bones[name]
-        for con in pb.constraints:
+        for con in obj.pose.bones[name].constraints:
             if con.enabled and con.influence > 0:
-                what = "mapped" if name in mapped else "a parent of mapped bones"
-                raise ForecastError(
-                    f"Armature {obj.name!r}: bone {name!r} ({what}) is driven by its {con.type.replace('_', ' ').title()} "
-                    f"constraint {con.name!r}, which Contact Forecast cannot drive: mute the constraint, bake the "
-                    f"animation, or choose a joint map that uses the rig's unconstrained (FK) bones")
+                what = "mapped" if name in mapped else ("a Rigify control" if jmap.spec.rigify
+                                                        else "a parent of mapped bones")
+                constrained.append(f"{name!r} ({what}) by its {con.type.replace('_', ' ').title()} "
+                                   f"constraint {con.name!r}")
+    if constrained:
+        listed = "; ".join(constrained[:6]) + (f"; and {len(constrained) - 6} more" if len(constrained) > 6 else "")
+        raise ForecastError(
+            f"Armature {obj.name!r}: bones the forecast must key are driven by constraints Contact Forecast "
+            f"cannot drive: {listed}. Mute or remove the constraints, bake the animation, or choose a joint map "
+            f"that uses the rig's unconstrained (FK) bones")
+    for name in names if inheritance else ():
         bone = obj.data.bones[name]
         if not bone.use_inherit_rotation or bone.inherit_scale != 'FULL':
             raise ForecastError(

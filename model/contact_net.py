@@ -196,9 +196,15 @@ class ContactNet(nn.Module):
         return torch.matmul(idct, out).reshape(b, -1, j, n)
 
 
-def contact_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+def contact_loss(pred: torch.Tensor, target: torch.Tensor, peak_weight: float = 0.0) -> torch.Tensor:
     """Eq. 7: squared error, averaged over the (P+T)*J*N entries and the batch.
 
     pred, target: [B, P+T, J, N]. A mean, not the authors' sum (METHOD.md §2.4, §6 #4).
+    peak_weight > 0 adds the squared error of each joint's largest map value per frame (averaged
+    over B*(P+T)*J), the value a contact flag is decided on: a mean over N points lets an uncertain
+    future flatten the peak below the flag threshold at little cost, the peak term does not.
     """
-    return (pred - target).square().mean()
+    loss = (pred - target).square().mean()
+    if peak_weight:
+        loss = loss + peak_weight * (pred.amax(-1) - target.amax(-1)).square().mean()
+    return loss

@@ -39,6 +39,8 @@ def parse_args(argv=None):
     ap.add_argument("--data", required=True, help="folder of sequence files (its train split is used)")
     ap.add_argument("--out", required=True, help="run folder for checkpoints and logs")
     ap.add_argument("--no-contact", action="store_true", help="stage 2 without contacts (the ablation)")
+    ap.add_argument("--peak-weight", type=float, default=0.0,
+                    help="stage 1: weight of the per-joint peak term of the contact loss (0: eq. 7 alone)")
     ap.add_argument("--epochs", type=int, default=10)
     ap.add_argument("--fixed-epochs", type=float, default=0, help="epochs at full lr before the decay")
     ap.add_argument("--batch-size", type=int, default=32, help="global batch, split over processes")
@@ -74,7 +76,7 @@ def stage_loss(net, batch, args, cfg, skeleton, sigma=0.2, distance=0.3) -> dict
         with torch.autocast(joints.device.type, enabled=False):
             target = contact_maps(joints, points, sigma)                 # [B, P+T, J, N]
         pred = net(pose, points, target[:, :p])
-        return {"loss": contact_loss(pred.float(), target)}
+        return {"loss": contact_loss(pred.float(), target, args.peak_weight)}
     cont = nearest_contact_points(joints[:, p:], points, distance) if cfg.use_contact else None
     y, root = net(pose, cont)
     return motion_loss(y.float(), root.float(), joints, cont, cfg)

@@ -144,3 +144,14 @@ def test_future_only_decoding_equals_the_future_part_of_all_frames():
         fut = net(pose, points, past_maps, future_only=True)
     assert fut.shape == (1, 60, 22, 300)
     assert torch.allclose(fut, full[:, 30:], atol=1e-5)
+
+
+def test_the_peak_term_scores_each_joints_largest_value_per_frame():
+    target = torch.zeros(1, 2, 3, 4)
+    target[0, :, 0, 1] = 1.0                       # joint 0 touches point 1 at both frames
+    flat = torch.full_like(target, 0.25)           # a flattened guess: same mean error, no peak
+    plain = contact_loss(flat, target).item()
+    assert contact_loss(flat, target, peak_weight=0.0).item() == plain
+    # peaks: joint 0 predicted 0.25 instead of 1 (error 0.75), joints 1-2 0.25 instead of 0
+    expected = plain + 2.0 * (0.75 ** 2 + 2 * 0.25 ** 2) / 3
+    assert contact_loss(flat, target, peak_weight=2.0).item() == pytest.approx(expected)
