@@ -64,20 +64,23 @@ batch: $(STAMP)
 	$(PY) contact_forecast_addon/batch.py --extension "$$zip" $(BATCH_ARGS)
 
 # The shipped `lite` weights from scratch on this 2-core CPU: the synthetic world, stage 1, then
-# stage 2 and its w/o-contact ablation side by side (one thread each). Every stage resumes from
-# its last checkpoint, so running `make train` again after an interruption continues it.
+# stage 2 (on true contacts, as the paper) and its w/o-contact ablation side by side (one thread
+# each), then stage 2 fine-tuned on a mix of true and stage-1 contacts (what it sees at test time).
+# Every stage resumes from its last checkpoint, so running `make train` again continues it.
 DATA ?= data/synthetic
 RUN ?= runs/lite
-TRAIN := $(PY) -m model.train --config lite --data $(DATA) --out $(RUN) --num-points 2048 --resume --no-progress
+TRAIN := $(PY) -m model.train --config lite --data $(DATA) --num-points 2048 --resume --no-progress
 train: $(STAMP)
 	@test -f $(DATA)/index.json || $(PY) -m model.data.synthetic --out $(DATA) --sequences 300 --seed 0
-	$(TRAIN) --stage contact --batch-size 8 --stride 10 --epochs 1 --threads 2
-	$(TRAIN) --stage motion --batch-size 16 --epochs 2 --threads 1 > $(RUN)/motion.out 2>&1 & \
-	$(TRAIN) --stage motion --no-contact --batch-size 16 --epochs 2 --threads 1 > $(RUN)/motion_nocontact.out 2>&1; \
+	$(TRAIN) --out $(RUN) --stage contact --batch-size 8 --stride 10 --epochs 1 --threads 2
+	$(TRAIN) --out $(RUN) --stage motion --batch-size 16 --epochs 2 --threads 1 > $(RUN)/motion.out 2>&1 & \
+	$(TRAIN) --out $(RUN) --stage motion --no-contact --batch-size 16 --epochs 2 --threads 1 > $(RUN)/motion_nocontact.out 2>&1; \
 	s=$$?; wait $$! || s=1; cat $(RUN)/motion.out $(RUN)/motion_nocontact.out; exit $$s
+	$(TRAIN) --out $(RUN)/mix --stage motion --batch-size 16 --epochs 1 --stride 15 --threads 2 --contacts mix \
+	  --contact-weights $(RUN)/contact.safetensors --init $(RUN)/motion.safetensors --lr 3e-4
 	mkdir -p model/weights
 	cp $(RUN)/contact.safetensors model/weights/contact_lite.safetensors
-	cp $(RUN)/motion.safetensors model/weights/motion_lite.safetensors
+	cp $(RUN)/mix/motion.safetensors model/weights/motion_lite.safetensors
 	cp $(RUN)/motion_nocontact.safetensors model/weights/motion_nocontact_lite.safetensors
 
 # The paper's tables on the synthetic test split, for the shipped weights (Markdown, JSON, PNG).

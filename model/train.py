@@ -22,7 +22,7 @@ import torch
 from torch.utils.data import DataLoader, DistributedSampler
 
 from .checkpoint import CheckpointMeta, read_checkpoint, save_checkpoint, load_state
-from .contact import contact_maps, nearest_contact_points
+from .contact import contact_maps, contact_points, contact_threshold, nearest_contact_points
 from .contact_net import ContactNet, ContactNetConfig, contact_loss
 from .distributed import Distributed, convert_batchnorm
 from .data.sequence_io import load_synthetic
@@ -39,6 +39,11 @@ def parse_args(argv=None):
     ap.add_argument("--data", required=True, help="folder of sequence files (its train split is used)")
     ap.add_argument("--out", required=True, help="run folder for checkpoints and logs")
     ap.add_argument("--no-contact", action="store_true", help="stage 2 without contacts (the ablation)")
+    ap.add_argument("--contacts", choices=["gt", "mix"], default="gt",
+                    help="stage 2: train on ground-truth contact points (the paper), or on a per-window "
+                         "mix of ground-truth and stage-1 predicted ones (needs --contact-weights)")
+    ap.add_argument("--contact-weights", help="stage 2 with --contacts mix: the stage-1 checkpoint")
+    ap.add_argument("--init", help="start from the weights of this checkpoint of the same stage (fine-tuning)")
     ap.add_argument("--peak-weight", type=float, default=0.0,
                     help="stage 1: weight of the per-joint peak term of the contact loss (0: eq. 7 alone)")
     ap.add_argument("--epochs", type=int, default=10)
@@ -78,6 +83,15 @@ def stage_loss(net, batch, args, cfg, skeleton, sigma=0.2, distance=0.3) -> dict
         pred = net(pose, points, target[:, :p])
         return {"loss": contact_loss(pred.float(), target, args.peak_weight)}
     cont = nearest_contact_points(joints[:, p:], points, distance) if cfg.use_contact else None
+    if cont is not None and args.contacts == "mix":
+        # Half the windows see stage 1's contact points, as the forecaster gives them at test time,
+        # so the motion network learns how far to trust them (it is never told which it got).
+        with torch.no_grad():
+            past_maps = contact_maps(joints[:, :p], points, sigma)
+            maps = args.stage1(pose, points, past_maps, future_only=True)
+            predicted = contact_points(maps, points, contact_threshold(distance, sigma))
+        pick = torch.rand(len(cont), generator=args.mix_rng).to(cont.device) < 0.5
+        cont = torch.where(pick[:, None, None, None], predicted, cont)
     y, root = net(pose, cont)
     return motion_loss(y.float(), root.float(), joints, cont, cfg)
 
@@ -113,6 +127,18 @@ def main(argv=None) -> None:
     per_epoch = len(sampler) // per_rank
 
     net, cfg = build(args, skeleton)
+    if args.init:
+        tensors, init_meta = read_checkpoint(args.init)
+        if init_meta.stage != args.stage:
+            sys.exit(f"--init {args.init} is a {init_meta.stage} checkpoint; this run trains the {args.stage} stage")
+        load_state(net, tensors, args.init)
+    if args.stage == "motion" and args.contacts == "mix":
+        if not args.contact_weights:
+            sys.exit("--contacts mix needs --contact-weights (the stage-1 checkpoint)")
+        tensors, c_meta = read_checkpoint(args.contact_weights)
+        args.stage1 = ContactNet(ContactNetConfig.from_dict(c_meta.config)).to(d.device).eval()
+        load_state(args.stage1, tensors, args.contact_weights)
+        args.mix_rng = torch.Generator().manual_seed(args.seed + 1000 * d.rank)
     net.to(d.device)
     if d.world > 1:
         # Statistics of the global batch: torch's SyncBatchNorm on CUDA, ours on any other backend.

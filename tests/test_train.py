@@ -66,6 +66,26 @@ def test_the_contact_stage_trains_and_the_ablation_has_its_own_files(data, tmp_p
     assert cmeta.stage == "contact" and mmeta.config["use_contact"] is False
 
 
+def test_stage_two_fine_tunes_on_a_mix_of_true_and_stage_one_contacts(data, tmp_path):
+    _train(data, tmp_path, "--stage", "contact", "--epochs", "1", "--batch-size", "2", "--max-steps", "2")
+    _train(data, tmp_path, "--stage", "motion", "--epochs", "1", "--batch-size", "4", "--max-steps", "2")
+    start, _ = read_checkpoint(tmp_path / "motion.safetensors")
+    _train(data, tmp_path / "mix", "--stage", "motion", "--epochs", "1", "--batch-size", "4", "--max-steps", "3",
+           "--contacts", "mix", "--contact-weights", str(tmp_path / "contact.safetensors"),
+           "--init", str(tmp_path / "motion.safetensors"), "--lr", "1e-6")
+    tuned, meta = read_checkpoint(tmp_path / "mix" / "motion.safetensors")
+    assert meta.extra["steps"] == 3 and meta.config["use_contact"] is True
+    # started from the given weights: a tiny learning rate moves them only a little (BatchNorm's
+    # running statistics follow the batches whatever the learning rate)
+    learned = [k for k in start if "running_" not in k and "num_batches" not in k]
+    assert all(torch.allclose(tuned[k], start[k], atol=1e-4) for k in learned)
+    assert any(not torch.equal(tuned[k], start[k]) for k in learned)
+    r = subprocess.run([sys.executable, "-m", "model.train", "--data", str(data), "--out", str(tmp_path / "bad"),
+                        "--stage", "motion", "--contacts", "mix", "--no-progress"], cwd=REPO, capture_output=True,
+                       text=True, env=dict(os.environ, PYTHONPATH=str(REPO)))
+    assert r.returncode != 0 and "--contacts mix needs --contact-weights" in r.stderr
+
+
 def _parameters_the_loss_ignores() -> set[str]:
     """Biases of the layers just before a batch norm: it subtracts them again, so their gradient is
     rounding noise, which Adam's normalisation turns into steps of ±lr in any run."""
