@@ -370,7 +370,8 @@ def forecast(context, armature, frame: int | None = None, settings: ForecastSett
             ownership.show_forecast(obj, rec)
         raise
     report(0.8, "Keying the forecast")
-    result = _key(context, prep, window, out.joints / mpu, out.contact_points, meta.fps, settings, rec)
+    result = _key(context, prep, window, out.joints / mpu, out.contact_points, meta.fps, settings, rec,
+                  ground_points=sample.points)
     result.contact_maps = out.contact_maps
     result.scene_points = sample.points
     result.network_joints = out.joints / mpu
@@ -479,12 +480,14 @@ def _frames_to_key(settings: ForecastSettings, available: int) -> int:
     return min(settings.frames or available, available)
 
 
-def _key(context, prep: _Prepared, window, joints_units, contact_points_m, model_fps, settings, rec) -> ForecastResult:
+def _key(context, prep: _Prepared, window, joints_units, contact_points_m, model_fps, settings, rec,
+         ground_points=None) -> ForecastResult:
     """Solve the rig for the prediction and write it into a new forecast action (replacing `rec`'s)."""
     obj = prep.obj
     try:
         t0 = time.perf_counter()
-        keyed, keys = _solve(context, prep, window, joints_units, contact_points_m, model_fps, settings)
+        keyed, keys = _solve(context, prep, window, joints_units, contact_points_m, model_fps, settings,
+                             ground_points)
         prep.timings["retarget"] = time.perf_counter() - t0
     except BaseException:
         if rec is not None:
@@ -511,10 +514,31 @@ def _key(context, prep: _Prepared, window, joints_units, contact_points_m, model
         warnings=prep.warnings)
 
 
-def _solve(context, prep: _Prepared, window, joints_units, contact_points_m, model_fps, settings):
+def _lift_feet(plan, rots, pose, future_world, ground_points, mpu):
+    """Raise each foot that the solved pose puts below the scene (the rig's leg lengths differ from the
+    network's), by IK on its leg; the hands are left alone. ground_points [N, 3] world, scene units."""
+    inv_world = np.linalg.inv(future_world)
+    pins = []
+    for joint, _, _, end, effector in plan.limbs:
+        count = len(pose)
+        if end == effector:                                        # a hand: not lifted
+            pins.append((np.zeros(count), np.zeros((count, 3))))
+            continue
+        heads = pose[:, [end, effector]][:, :, :3, 3]              # [K, 2, 3] ankle, toe (armature)
+        world = np.einsum("kij,knj->kni", future_world[:, :3, :3], heads) + future_world[:, None, :3, 3]
+        lift = retarget.ground_lift(world, ground_points, radius=0.2 / mpu, reach=0.25 / mpu)
+        target = world[:, 1] + lift[:, None] * np.array([0.0, 0.0, 1.0])
+        target = np.einsum("kij,kj->ki", inv_world[:, :3, :3], target) + inv_world[:, :3, 3]
+        pins.append(((lift > 0).astype(float), target))
+    return retarget.apply_contact_ik(plan, rots, pose, pins)
+
+
+def _solve(context, prep: _Prepared, window, joints_units, contact_points_m, model_fps, settings,
+           ground_points=None):
     """The joints to key at each scene frame [K, J, 3] (world, scene units) and the _Keys that pose the
     rig there: eased out of the past, resampled, solved, contacts pinned; on a Rigify rig, solved on
-    its DEF- bones and driven through its FK controls."""
+    its DEF- bones and driven through its FK controls. With the contact cleanup, feet that would end
+    up below `ground_points` (the sampled scene, world, scene units) are raised onto it."""
     plan, state = prep.plan, window.state
     # A Rigify rig's DEF- bones are posed by constraints: solve them as if keyed where they are.
     last_basis = state.basis if prep.controls is None else retarget.plain_basis(plan.rig, state.pose, plan.keyed)
@@ -545,6 +569,9 @@ def _solve(context, prep: _Prepared, window, joints_units, contact_points_m, mod
                 start=state.pose[effector, :3, 3], near=0.02 * arm_units))
         rots = retarget.apply_contact_ik(plan, rots, pose, pins)
         basis, pose = retarget.compose_pose(plan, last_basis, rots, joints_arm[:, 0])
+        if ground_points is not None and len(ground_points):
+            rots = _lift_feet(plan, rots, pose, window.future_world, ground_points, mpu)
+            basis, pose = retarget.compose_pose(plan, last_basis, rots, joints_arm[:, 0])
     if not np.isfinite(basis[:, plan.keyed]).all():
         raise ForecastError(f"The forecast of armature {prep.obj.name!r} could not be solved into bone "
                             f"rotations (non-finite values): check the rig's scale and rest pose")

@@ -239,6 +239,30 @@ def evaluated_heads(bpy, rig, frames, joints=None) -> np.ndarray:
     return np.array(out)
 
 
+def _show_in_renders(bpy, result, marker_radius: float = 0.05, point_radius: float = 0.035) -> None:
+    """Empties never render: give each contact empty a small red ball as a child (it shrinks with the
+    empty when the joint is out of contact), and draw the contact-map points larger."""
+    import bmesh
+
+    mesh = bpy.data.meshes.new("Demo contact marker")
+    bm = bmesh.new()
+    bmesh.ops.create_icosphere(bm, subdivisions=2, radius=marker_radius)
+    bm.to_mesh(mesh)
+    bm.free()
+    mesh.materials.append(_material(bpy, "Demo contact marker", (0.9, 0.1, 0.1)))
+    for name in result.contact_empties:
+        empty = bpy.data.objects[name]
+        marker = bpy.data.objects.new(f"{name} marker", mesh)
+        marker.parent = empty
+        bpy.context.scene.collection.objects.link(marker)
+    preview = bpy.data.objects.get(result.preview or "")
+    for mod in getattr(preview, "modifiers", []):
+        group = getattr(mod, "node_group", None)
+        for item in getattr(getattr(group, "interface", None), "items_tree", []):
+            if getattr(item, "name", "") == "Radius" and getattr(item, "in_out", "") == "INPUT":
+                mod[item.identifier] = point_radius
+
+
 def run_demo(bpy, out: Path, seed: int = 0, render_frames=(10, 30, 60), resolution=(640, 360)) -> dict:
     """Build the demo, forecast with the shipped weights, render and save into `out`; returns the
     report (timings, checks, files). The scene is built in the current, empty file."""
@@ -259,6 +283,7 @@ def run_demo(bpy, out: Path, seed: int = 0, render_frames=(10, 30, 60), resoluti
     feet = heads[:, [SMPLX22.index(n) for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]]
     checks = check_forecast(world, heads[:, 0], feet)
 
+    _show_in_renders(bpy, result)
     scene = bpy.context.scene
     configure_workbench(scene, resolution)
     renders = []

@@ -352,6 +352,28 @@ def contact_pins(flags: np.ndarray, points: np.ndarray, ramp: int = 3, split: fl
     return weights, targets
 
 
+def ground_lift(feet: np.ndarray, points: np.ndarray, radius: float, reach: float) -> np.ndarray:
+    """How far one foot must rise at each frame so that none of its joints is below the scene beneath it.
+
+    feet [K, F, 3]: the foot's joints (ankle, toe) per frame; points [N, 3] scene points; both in one
+    Z-up frame and unit. The surface beneath a joint is the highest point within `radius`
+    horizontally and at most `reach` above it (a table overhead is not the floor). Returns [K] >= 0,
+    spread over two frames each way and smoothed, so the lift eases in and out.
+    """
+    k_count, f_count = feet.shape[:2]
+    if not len(points):
+        return np.zeros(k_count)
+    flat = feet.reshape(-1, 3)
+    d2 = ((flat[:, None, :2] - points[None, :, :2]) ** 2).sum(-1)            # [K*F, N]
+    ok = (d2 <= radius * radius) & (points[None, :, 2] <= flat[:, 2:3] + reach)
+    surface = np.where(ok, points[None, :, 2], -np.inf).max(axis=1)
+    depth = np.where(np.isfinite(surface), surface - flat[:, 2], 0.0).reshape(k_count, f_count)
+    lift = np.clip(depth, 0.0, None).max(axis=1)
+    padded = np.pad(lift, 2, mode="edge")
+    spread = np.lib.stride_tricks.sliding_window_view(padded, 5).max(axis=1)
+    return np.maximum(np.convolve(np.pad(spread, 2, mode="edge"), np.ones(5) / 5, mode="valid"), lift)
+
+
 def apply_contact_ik(plan: DrivePlan, rotations: dict[int, np.ndarray], pose: np.ndarray,
                      pins: list[tuple[np.ndarray, np.ndarray]]) -> dict[int, np.ndarray]:
     """Turn the upper and lower bone of each limb so its effector reaches its pin.
