@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 import pytest
 
 import blender_scenes as bs
@@ -170,17 +172,18 @@ def test_nothing_to_clear_or_apply(blender, shot):
         bpy.ops.contact_forecast.apply(armature=shot.name)
 
 
-def test_the_shipped_weights_are_missing_until_trained(blender, shot):
+def test_with_no_weights_files_chosen_the_shipped_weights_forecast(blender, shot):
     bpy = blender.bpy
     prefs = bpy.context.preferences.addons[blender.module].preferences
     saved = prefs.contact_weights, prefs.motion_weights
     prefs.contact_weights = prefs.motion_weights = ""
-    forecaster = blender.submodule("model.forecaster")
+    api = blender.submodule("contact_forecast_addon.api")
     try:
-        if forecaster.DEFAULT_MOTION_WEIGHTS.exists():
-            pytest.skip("this build ships trained weights")
-        assert_refused(bpy, "has no trained weights yet .* choose Motion and Contact weights files",
-                       armature=shot.name)
+        info = api.checkpoint_info(bpy.context)
+        assert info["num_points"] == 2048 and info["past"] == 30 and info["future"] == 60
+        result = api.forecast(bpy.context, shot)
+        assert result.contact_maps.shape == (60, 22, 2048) and np.isfinite(result.joints).all()
+        api.clear(bpy.context, shot)
     finally:
         prefs.contact_weights, prefs.motion_weights = saved
 
