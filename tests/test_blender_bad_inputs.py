@@ -18,14 +18,9 @@ def weights(blender, tmp_path_factory):
 
 
 @pytest.fixture
-def shot(blender, blender_scene, weights):
-    bpy = blender.bpy
-    bpy.context.scene.render.fps = 30
-    rig = bs.build_rig(bpy)
-    bs.key_walk(bpy, rig)
-    bs.add_floor(bpy)
-    bpy.context.scene.frame_set(60)
-    return rig
+def shot(walk):
+    """The walking test character at frame 60 (conftest), with this module's random weights."""
+    return walk
 
 
 def state(bpy) -> dict:
