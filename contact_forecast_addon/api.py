@@ -514,21 +514,20 @@ def _key(context, prep: _Prepared, window, joints_units, contact_points_m, model
         warnings=prep.warnings)
 
 
-def _lift_feet(plan, rots, pose, future_world, ground_points, mpu):
+def _lift_feet(plan, rots, pose, future_world, to_armature, ground_points, mpu):
     """Raise each foot that the solved pose puts below the scene (the rig's leg lengths differ from the
-    network's), by IK on its leg; the hands are left alone. ground_points [N, 3] world, scene units."""
-    inv_world = np.linalg.inv(future_world)
+    network's), by IK on its leg; the hands are left alone. ground_points [N, 3] world, scene units;
+    to_armature maps world points [K, ..., 3] into the armature's space at each frame."""
     pins = []
+    count = len(pose)
     for joint, _, _, end, effector in plan.limbs:
-        count = len(pose)
         if end == effector:                                        # a hand: not lifted
             pins.append((np.zeros(count), np.zeros((count, 3))))
             continue
         heads = pose[:, [end, effector]][:, :, :3, 3]              # [K, 2, 3] ankle, toe (armature)
         world = np.einsum("kij,knj->kni", future_world[:, :3, :3], heads) + future_world[:, None, :3, 3]
         lift = retarget.ground_lift(world, ground_points, radius=0.2 / mpu, reach=0.25 / mpu)
-        target = world[:, 1] + lift[:, None] * np.array([0.0, 0.0, 1.0])
-        target = np.einsum("kij,kj->ki", inv_world[:, :3, :3], target) + inv_world[:, :3, 3]
+        target = to_armature(world[:, 1] + lift[:, None] * np.array([0.0, 0.0, 1.0]))
         pins.append(((lift > 0).astype(float), target))
     return retarget.apply_contact_ik(plan, rots, pose, pins)
 
@@ -570,7 +569,7 @@ def _solve(context, prep: _Prepared, window, joints_units, contact_points_m, mod
         rots = retarget.apply_contact_ik(plan, rots, pose, pins)
         basis, pose = retarget.compose_pose(plan, last_basis, rots, joints_arm[:, 0])
         if ground_points is not None and len(ground_points):
-            rots = _lift_feet(plan, rots, pose, window.future_world, ground_points, mpu)
+            rots = _lift_feet(plan, rots, pose, window.future_world, to_armature, ground_points, mpu)
             basis, pose = retarget.compose_pose(plan, last_basis, rots, joints_arm[:, 0])
     if not np.isfinite(basis[:, plan.keyed]).all():
         raise ForecastError(f"The forecast of armature {prep.obj.name!r} could not be solved into bone "
