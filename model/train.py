@@ -22,11 +22,12 @@ import torch
 from torch.utils.data import DataLoader, DistributedSampler
 
 from .checkpoint import CheckpointMeta, read_checkpoint, save_checkpoint, load_state
-from .contact import contact_maps, contact_points, contact_threshold, nearest_contact_points
+from .contact import contact_maps
 from .contact_net import ContactNet, ContactNetConfig, contact_loss
 from .distributed import Distributed, convert_batchnorm
 from .data.sequence_io import load_synthetic
 from .data.windows import WindowDataset
+from .motion_data import MotionWindows, file_digest
 from .motion_net import MotionNet, MotionNetConfig, motion_loss
 from .optim import LEARNING_RATES, linear_decay, make_optimizer
 from .skeleton import get_skeleton, to_model_pose
@@ -43,6 +44,8 @@ def parse_args(argv=None):
                     help="stage 2: train on ground-truth contact points (the paper), or on a per-window "
                          "mix of ground-truth and stage-1 predicted ones (needs --contact-weights)")
     ap.add_argument("--contact-weights", help="stage 2 with --contacts mix: the stage-1 checkpoint")
+    ap.add_argument("--mix-fraction", type=float, default=0.5,
+                    help="stage 2 with --contacts mix: the fraction of windows given stage 1's contact points")
     ap.add_argument("--init", help="start from the weights of this checkpoint of the same stage (fine-tuning)")
     ap.add_argument("--peak-weight", type=float, default=0.0,
                     help="stage 1: weight of the per-joint peak term of the contact loss (0: eq. 7 alone)")
@@ -72,26 +75,21 @@ def build(args, skeleton):
     return MotionNet(cfg), cfg
 
 
-def stage_loss(net, batch, args, cfg, skeleton, sigma=0.2, distance=0.3) -> dict:
-    """One batch's losses. joints [B, P+T, J, 3] and points [B, N, 3], centred on the last past root."""
-    joints, points = batch["joints"], batch["points"]
-    p = cfg.past
+def stage_loss(net, batch, args, cfg, skeleton, sigma=0.2) -> dict:
+    """One batch's losses. joints [B, P+T, J, 3], centred on the last past root; stage 1 also reads
+    points [B, N, 3], stage 2 contacts [B, T, J, 4] (the items of MotionWindows)."""
+    joints, p = batch["joints"], cfg.past
     pose = to_model_pose(joints[:, :p], skeleton.root)
     if args.stage == "contact":
+        points = batch["points"]
         with torch.autocast(joints.device.type, enabled=False):
             target = contact_maps(joints, points, sigma)                 # [B, P+T, J, N]
         pred = net(pose, points, target[:, :p])
         return {"loss": contact_loss(pred.float(), target, args.peak_weight)}
-    cont = nearest_contact_points(joints[:, p:], points, distance) if cfg.use_contact else None
-    if cont is not None and args.contacts == "mix":
-        # Half the windows see stage 1's contact points, as the forecaster gives them at test time,
-        # so the motion network learns how far to trust them (it is never told which it got).
-        with torch.no_grad():
-            past_maps = contact_maps(joints[:, :p], points, sigma)
-            maps = args.stage1(pose, points, past_maps, future_only=True)
-            predicted = contact_points(maps, points, contact_threshold(distance, sigma))
-        pick = torch.rand(len(cont), generator=args.mix_rng).to(cont.device) < 0.5
-        cont = torch.where(pick[:, None, None, None], predicted, cont)
+    # The contact points come with the items (MotionWindows): the true ones, or with --contacts mix
+    # stage 1's for a fraction of the windows, as the forecaster gives them at test time, so the
+    # motion network learns how far to trust them (it is never told which it got).
+    cont = batch.get("contacts") if cfg.use_contact else None
     y, root = net(pose, cont)
     return motion_loss(y.float(), root.float(), joints, cont, cfg)
 
@@ -114,8 +112,24 @@ def main(argv=None) -> None:
     if d.main:
         out.mkdir(parents=True, exist_ok=True)
 
-    dataset = WindowDataset(load_synthetic(args.data, "train"), num_points=args.num_points,
-                            stride=args.stride, train=True, seed=args.seed)
+    stage1, stage1_id = None, ""
+    if args.stage == "motion" and args.contacts == "mix" and not args.no_contact:
+        if not args.contact_weights:
+            sys.exit("--contacts mix needs --contact-weights (the stage-1 checkpoint)")
+        tensors, c_meta = read_checkpoint(args.contact_weights)
+        stage1 = ContactNet(ContactNetConfig.from_dict(c_meta.config))
+        load_state(stage1, tensors, args.contact_weights)
+        stage1_id = file_digest(args.contact_weights)
+    windows = WindowDataset(load_synthetic(args.data, "train"), num_points=args.num_points,
+                            stride=args.stride, train=args.stage == "contact", seed=args.seed)
+    if args.stage == "contact":
+        dataset = windows
+    else:
+        # Stage 2's items carry their contact points, found once (cached in the run folder).
+        dataset = MotionWindows(windows, use_contact=not args.no_contact, stage1=stage1, stage1_id=stage1_id,
+                                mix=args.mix_fraction if stage1 is not None else 0.0, seed=args.seed,
+                                cache=out / "motion_windows.pt" if d.main and not args.no_contact else None,
+                                device=d.device, log=print if d.main else (lambda *_: None))
     skeleton = dataset.skeleton
     if args.batch_size % d.world:
         sys.exit(f"--batch-size {args.batch_size} must be divisible by the {d.world} processes")
@@ -132,13 +146,6 @@ def main(argv=None) -> None:
         if init_meta.stage != args.stage:
             sys.exit(f"--init {args.init} is a {init_meta.stage} checkpoint; this run trains the {args.stage} stage")
         load_state(net, tensors, args.init)
-    if args.stage == "motion" and args.contacts == "mix":
-        if not args.contact_weights:
-            sys.exit("--contacts mix needs --contact-weights (the stage-1 checkpoint)")
-        tensors, c_meta = read_checkpoint(args.contact_weights)
-        args.stage1 = ContactNet(ContactNetConfig.from_dict(c_meta.config)).to(d.device).eval()
-        load_state(args.stage1, tensors, args.contact_weights)
-        args.mix_rng = torch.Generator().manual_seed(args.seed + 1000 * d.rank)
     net.to(d.device)
     if d.world > 1:
         # Statistics of the global batch: torch's SyncBatchNorm on CUDA, ours on any other backend.

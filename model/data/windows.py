@@ -28,6 +28,15 @@ from ..skeleton import get_skeleton
 from .sequence_io import MotionSequence
 
 
+def random_turn(rng: np.random.Generator, translation: float) -> tuple[float, np.ndarray, np.ndarray]:
+    """The training augmentation: a yaw in [0, 2 pi) about +z and a shift in [-translation,
+    translation]^3. Returns (yaw, shift [3], rotation [3, 3]); apply as x @ rotation.T + shift."""
+    yaw = float(rng.uniform(0.0, 2 * np.pi))
+    shift = rng.uniform(-translation, translation, 3)
+    c, sn = np.cos(yaw), np.sin(yaw)
+    return yaw, shift, np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 class WindowDataset(torch.utils.data.Dataset):
     def __init__(self, sequences: list[MotionSequence], past: int = 30, future: int = 60, stride: int = 5,
                  radius: float = 2.5, num_points: int = 5000, train: bool = False, translation: float = 0.5,
@@ -116,12 +125,17 @@ class WindowDataset(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return len(self.items)
 
+    def window_joints(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Window k's joints [P+T, J, 3] (float64, world) and its origin [3]: the root at frame P-1."""
+        i, start = (int(v) for v in self.items[k])
+        joints = self._joints[i][start:start + self.past + self.future].astype(np.float64)
+        return joints, joints[self.past - 1, self.skeleton.root].copy()
+
     def __getitem__(self, k: int) -> dict:
         i, start = (int(v) for v in self.items[k])
         rng = np.random.default_rng([self.seed, self.epoch, int(k)])
         length = self.past + self.future
-        joints = self._joints[i][start:start + length].astype(np.float64)
-        origin = joints[self.past - 1, self.skeleton.root].copy()
+        joints, origin = self.window_joints(k)
         cloud = self._points[i]
         crop = self._crop_index(i, origin)
         n = len(crop)
@@ -141,10 +155,7 @@ class WindowDataset(torch.utils.data.Dataset):
             contact[..., 3] = flag
         yaw, shift = 0.0, np.zeros(3)
         if self.train:
-            yaw = float(rng.uniform(0.0, 2 * np.pi))
-            shift = rng.uniform(-self.translation, self.translation, 3)
-            c, sn = np.cos(yaw), np.sin(yaw)
-            rot = np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
+            yaw, shift, rot = random_turn(rng, self.translation)
             joints = joints @ rot.T + shift
             points = points @ rot.T + shift
             if contact is not None:
