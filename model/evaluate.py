@@ -263,6 +263,8 @@ def main(argv=None) -> None:
     ap.add_argument("--weights", default=str(WEIGHTS_DIR), help="folder with contact_lite, motion_lite "
                     "and motion_nocontact_lite .safetensors")
     ap.add_argument("--out", default="results")
+    ap.add_argument("--split", choices=["test", "train"], default="test",
+                    help="which split of --data (a held-out data set's train split serves as validation)")
     ap.add_argument("--num-points", type=int, default=0, help="scene points per window (default: the "
                     "checkpoint's N)")
     ap.add_argument("--stride", type=int, default=15)
@@ -277,7 +279,7 @@ def main(argv=None) -> None:
     w = Path(a.weights)
     model = Forecaster.from_files(w / "contact_lite.safetensors", w / "motion_lite.safetensors",
                                   device="cpu", seed=a.seed)
-    ds = WindowDataset(load_synthetic(a.data, "test"), num_points=a.num_points or model.meta.num_points,
+    ds = WindowDataset(load_synthetic(a.data, a.split), num_points=a.num_points or model.meta.num_points,
                        stride=a.stride, train=False, seed=a.seed)
     if a.max_windows:
         ds = torch.utils.data.Subset(ds, range(min(a.max_windows, len(ds))))

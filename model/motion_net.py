@@ -26,6 +26,10 @@ class MotionNetConfig:
     nh_mlp: int = 128
     use_contact: bool = True   # False: the paper's "w/o contact" ablation
     root_net_bn: bool = True
+    # Turn every window about +z so the last observed hips line up with +x before the networks
+    # read it, and the forecast back after (False: the paper's world orientation). hips: (left, right).
+    canonical: bool = False
+    hips: tuple[int, int] = (1, 2)
 
     @classmethod
     def paper(cls, num_joints: int = 22, root: int = 0) -> "MotionNetConfig":
@@ -33,8 +37,9 @@ class MotionNetConfig:
 
     @classmethod
     def lite(cls, num_joints: int = 22, root: int = 0) -> "MotionNetConfig":
-        # Stage 2 is already cheap (~0.5M parameters, a few ms on a CPU): lite keeps the paper's sizes.
-        return cls(num_joints=num_joints, root=root)
+        # Stage 2 is already cheap (~0.5M parameters, a few ms on a CPU): lite keeps the paper's sizes,
+        # and reads every window turned to the character's facing (`canonical`).
+        return cls(num_joints=num_joints, root=root, canonical=True)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -86,6 +91,16 @@ class MotionNet(nn.Module):
         Returns (y [B, T, J*3] future poses in the same representation, with the root slot equal
         to the root path; root_path [B, P+T, 3], past frames included).
         """
+        if not self.config.canonical:
+            return self._forecast(pose, contacts)
+        turn = facing_turn(pose, self.config.hips)                       # [B, 3, 3]
+        if contacts is not None and self.config.use_contact:
+            contacts = torch.cat([turn_points(contacts[..., :3], turn), contacts[..., 3:]], dim=-1)
+        y, root_path = self._forecast(turn_points(pose, turn), contacts)
+        back = turn.transpose(1, 2)
+        return turn_points(y, back), turn_points(root_path, back)
+
+    def _forecast(self, pose: torch.Tensor, contacts: torch.Tensor | None):
         cfg = self.config
         b = pose.shape[0]
         r = slice(3 * cfg.root, 3 * cfg.root + 3)
@@ -122,6 +137,24 @@ class MotionNet(nn.Module):
             out.append(y)
             y_prev = y
         return torch.stack(out, dim=1), root_path
+
+
+def facing_turn(pose: torch.Tensor, hips) -> torch.Tensor:
+    """[B, 3, 3] rotations about +z that turn each window's last observed left-minus-right hip
+    vector onto +x. pose: [B, P, J*3] (any layout where hip differences are positions)."""
+    last = pose[:, -1].reshape(pose.shape[0], -1, 3)
+    across = last[:, hips[0], :2] - last[:, hips[1], :2]
+    yaw = torch.atan2(across[:, 1], across[:, 0])
+    c, s, zero, one = torch.cos(yaw), torch.sin(yaw), torch.zeros_like(yaw), torch.ones_like(yaw)
+    return torch.stack([torch.stack([c, s, zero], -1), torch.stack([-s, c, zero], -1),
+                        torch.stack([zero, zero, one], -1)], 1)
+
+
+def turn_points(x: torch.Tensor, turn: torch.Tensor) -> torch.Tensor:
+    """Apply [B, 3, 3] rotations to [B, ..., 3k] coordinates (k points per row, xyz each)."""
+    shape = x.shape
+    pts = x.reshape(shape[0], -1, 3)
+    return (pts @ turn.transpose(1, 2)).reshape(shape)
 
 
 def motion_loss(y: torch.Tensor, root_path: torch.Tensor, target: torch.Tensor,

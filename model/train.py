@@ -72,6 +72,7 @@ def build(args, skeleton):
         return ContactNet(cfg), cfg
     cfg = getattr(MotionNetConfig, args.config)(num_joints=skeleton.num_joints, root=skeleton.root)
     cfg.use_contact = not args.no_contact
+    cfg.hips = (skeleton.index("left_hip"), skeleton.index("right_hip"))
     return MotionNet(cfg), cfg
 
 

@@ -74,3 +74,33 @@ def test_motion_network_overfits_a_tiny_batch():
         opt.step()
     # The untrained net starts at zero velocity (near-zero residual outputs); it must fit far below it.
     assert loss.item() < first / 10, (first, loss.item())
+
+
+def _turn(x, yaw):
+    c, s = torch.cos(torch.tensor(yaw)), torch.sin(torch.tensor(yaw))
+    rot = torch.tensor([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return (x.reshape(*x.shape[:-1], -1, 3) @ rot.T).reshape(x.shape)
+
+
+def test_the_canonical_network_forecasts_a_turned_window_turned():
+    torch.manual_seed(0)
+    joints = torch.randn(2, 30, 22, 3).cumsum(1) * 0.02
+    cont = torch.rand(2, 60, 22, 4)
+    cont[..., 3] = (cont[..., 3] > 0.5).float()
+    cont[..., :3] *= cont[..., 3:]
+    turned_cont = torch.cat([_turn(cont[..., :3], 1.1), cont[..., 3:]], -1)
+    for canonical, equal in ((True, True), (False, False)):
+        torch.manual_seed(1)
+        net = MotionNet(MotionNetConfig(canonical=canonical)).eval()
+        with torch.no_grad():
+            y, root = net(to_model_pose(joints, 0), cont)
+            y2, root2 = net(to_model_pose(_turn(joints, 1.1), 0), turned_cont)
+        assert torch.allclose(_turn(y, 1.1), y2, atol=1e-5) is equal
+        assert torch.allclose(_turn(root, 1.1), root2, atol=1e-5) is equal
+
+
+def test_checkpoints_from_before_the_canonical_frame_keep_the_world_frame():
+    cfg = MotionNetConfig.lite().to_dict()
+    assert cfg["canonical"] is True
+    del cfg["canonical"], cfg["hips"]
+    assert MotionNetConfig.from_dict(cfg).canonical is False
