@@ -63,24 +63,27 @@ batch: $(STAMP)
 	zip=$$($(PY) tests/build_extension.py --output-dir dist) && \
 	$(PY) contact_forecast_addon/batch.py --extension "$$zip" $(BATCH_ARGS)
 
-# The shipped `lite` weights from scratch on this 2-core CPU: the synthetic world, stage 1, then
-# stage 2 (on true contacts, as the paper) and its w/o-contact ablation side by side (one thread
-# each), then stage 2 fine-tuned on a mix of true and stage-1 contacts (what it sees at test time).
+# The shipped `lite` weights from scratch on this 2-core CPU: the synthetic world; stage 1 (eq. 7),
+# then 300 steps more with the peak term (so uncertain futures keep their contact peaks); stage 2
+# on a 50/50 mix of true and stage-1 contact points (its items and their contact points are found
+# once, runs/lite/motion_windows.pt) and its w/o-contact ablation side by side, one thread each.
 # Every stage resumes from its last checkpoint, so running `make train` again continues it.
 DATA ?= data/synthetic
 RUN ?= runs/lite
 TRAIN := $(PY) -m model.train --config lite --data $(DATA) --num-points 2048 --resume --no-progress
+STAGE2 := --stage motion --batch-size 64 --stride 10 --epochs 30 --threads 1
 train: $(STAMP)
 	@test -f $(DATA)/index.json || $(PY) -m model.data.synthetic --out $(DATA) --sequences 300 --seed 0
 	$(TRAIN) --out $(RUN) --stage contact --batch-size 8 --stride 10 --epochs 1 --threads 2
-	$(TRAIN) --out $(RUN) --stage motion --batch-size 16 --epochs 2 --threads 1 > $(RUN)/motion.out 2>&1 & \
-	$(TRAIN) --out $(RUN) --stage motion --no-contact --batch-size 16 --epochs 2 --threads 1 > $(RUN)/motion_nocontact.out 2>&1; \
+	$(TRAIN) --out $(RUN)/peak --stage contact --batch-size 8 --stride 10 --epochs 1 --max-steps 300 --threads 2 \
+	  --init $(RUN)/contact.safetensors --peak-weight 0.01 --lr 2e-4
+	$(TRAIN) --out $(RUN) $(STAGE2) --contacts mix --contact-weights $(RUN)/peak/contact.safetensors \
+	  > $(RUN)/motion.out 2>&1 & \
+	$(TRAIN) --out $(RUN) $(STAGE2) --no-contact > $(RUN)/motion_nocontact.out 2>&1; \
 	s=$$?; wait $$! || s=1; cat $(RUN)/motion.out $(RUN)/motion_nocontact.out; exit $$s
-	$(TRAIN) --out $(RUN)/mix --stage motion --batch-size 16 --epochs 1 --stride 15 --threads 2 --contacts mix \
-	  --contact-weights $(RUN)/contact.safetensors --init $(RUN)/motion.safetensors --lr 3e-4
 	mkdir -p model/weights
-	cp $(RUN)/contact.safetensors model/weights/contact_lite.safetensors
-	cp $(RUN)/mix/motion.safetensors model/weights/motion_lite.safetensors
+	cp $(RUN)/peak/contact.safetensors model/weights/contact_lite.safetensors
+	cp $(RUN)/motion.safetensors model/weights/motion_lite.safetensors
 	cp $(RUN)/motion_nocontact.safetensors model/weights/motion_nocontact_lite.safetensors
 
 # The paper's tables on the synthetic test split, for the shipped weights (Markdown, JSON, PNG).

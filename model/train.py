@@ -95,11 +95,21 @@ def stage_loss(net, batch, args, cfg, skeleton, sigma=0.2) -> dict:
     return motion_loss(y.float(), root.float(), joints, cont, cfg)
 
 
+# What a run was started with; --resume refuses to continue a run with other values.
+RECIPE = ("config", "batch_size", "epochs", "fixed_epochs", "lr", "num_points", "stride", "seed", "contacts",
+          "mix_fraction", "peak_weight")
+
+
+def recipe(args) -> dict:
+    return {k: getattr(args, k) for k in RECIPE}
+
+
 def checkpoint_meta(args, cfg, skeleton, epoch, steps) -> CheckpointMeta:
     return CheckpointMeta(stage=args.stage, config=cfg.to_dict(), skeleton=skeleton.name,
                           past=cfg.past, future=cfg.future, num_points=args.num_points,
                           extra={"epoch": epoch, "steps": steps, "config_name": args.config,
-                                 "data": Path(args.data).name, "command": " ".join(sys.argv)})
+                                 "data": Path(args.data).name, "command": " ".join(sys.argv),
+                                 "recipe": recipe(args)})
 
 
 def main(argv=None) -> None:
@@ -165,7 +175,13 @@ def main(argv=None) -> None:
     state_path = out / f"{name}_state.pt"
     if args.resume and state_path.exists():
         state = torch.load(state_path, map_location="cpu", weights_only=True)
-        tensors, _ = read_checkpoint(out / f"{name}.safetensors")
+        tensors, saved = read_checkpoint(out / f"{name}.safetensors")
+        before = saved.extra.get("recipe")
+        if before != recipe(args):
+            changed = ", ".join(f"--{k.replace('_', '-')} {before.get(k)!r} -> {getattr(args, k)!r}"
+                                for k in RECIPE if before and before.get(k) != getattr(args, k))
+            sys.exit(f"{out / name} was trained with other settings ({changed or 'from before recipes were recorded'}); "
+                     "resume it with the same ones, or train into another --out")
         load_state(net, tensors, out / f"{name}.safetensors")
         opt.load_state_dict(state["optimizer"])
         sched.load_state_dict(state["scheduler"])

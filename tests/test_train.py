@@ -56,6 +56,14 @@ def test_an_interrupted_run_resumes_where_it_stopped_and_ends_as_an_uninterrupte
     rows = list(csv.DictReader(open(tmp_path / "cut" / "motion_log.csv")))
     assert rows and all(float(r["loss"]) > 0 for r in rows)
 
+    # a run is only continued with the settings it was started with
+    r = subprocess.run([sys.executable, "-m", "model.train", "--data", str(data), "--out", str(tmp_path / "cut"),
+                        "--no-progress", "--num-points", "256", *common[:-4], "--batch-size", "8", "--resume"],
+                       cwd=REPO, capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=str(REPO)))
+    assert r.returncode != 0 and "--batch-size 4 -> 8" in r.stderr, r.stderr[-1000:]
+    after, _ = read_checkpoint(tmp_path / "cut" / "motion.safetensors")
+    assert all(torch.equal(after[k], resumed[k]) for k in resumed)
+
 
 def test_the_contact_stage_trains_and_the_ablation_has_its_own_files(data, tmp_path):
     _train(data, tmp_path, "--stage", "contact", "--epochs", "1", "--batch-size", "2", "--max-steps", "2")
