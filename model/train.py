@@ -140,7 +140,7 @@ def main(argv=None) -> None:
         dataset = MotionWindows(windows, use_contact=not args.no_contact, stage1=stage1, stage1_id=stage1_id,
                                 mix=args.mix_fraction if stage1 is not None else 0.0, seed=args.seed,
                                 cache=out / "motion_windows.pt" if d.main and not args.no_contact else None,
-                                device=d.device, log=print if d.main else (lambda *_: None))
+                                device=d.device, log=(lambda m: print(m, flush=True)) if d.main else (lambda *_: None))
     skeleton = dataset.skeleton
     if args.batch_size % d.world:
         sys.exit(f"--batch-size {args.batch_size} must be divisible by the {d.world} processes")
