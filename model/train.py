@@ -2,10 +2,11 @@
 
 One readable script that runs in one process or under `torchrun` (DDP: NCCL on CUDA, Gloo on the
 CPU; DistributedSampler with set_epoch; SyncBatchNorm on CUDA), with AMP on CUDA. Stage 1 learns
-the contact maps (eq. 7); stage 2 learns the motion from ground-truth contact points (eq. 10-13),
-as in the paper's stage-wise training. Every epoch writes a checkpoint and the optimiser state, so
-`--resume` continues an interrupted run where it stopped
-(a checkpoint is also written every `--save-every` steps).
+the contact maps (eq. 7); stage 2 learns the motion (eq. 10-13) from ground-truth contact points,
+as in the paper's stage-wise training, or (`--contacts mix`) from a mix of true and stage-1 ones.
+Every epoch writes a checkpoint and the optimiser state, so `--resume` continues an interrupted run
+where it stopped (a checkpoint is also written every `--save-every` steps); it refuses a run folder
+started with other settings.
 """
 from __future__ import annotations
 
