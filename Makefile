@@ -65,19 +65,19 @@ batch: $(STAMP)
 
 # The shipped `lite` weights from scratch on this 2-core CPU: the synthetic world; stage 1 (eq. 7),
 # then 300 steps more with the peak term (so uncertain futures keep their contact peaks); stage 2
-# on a 50/50 mix of true and stage-1 contact points (its items and their contact points are found
+# on a mix of 80 % stage-1 and 20 % true contact points (its items and their contact points are found
 # once, runs/lite/motion_windows.pt) and its w/o-contact ablation side by side, one thread each.
 # Every stage resumes from its last checkpoint, so running `make train` again continues it.
 DATA ?= data/synthetic
 RUN ?= runs/lite
 TRAIN := $(PY) -m model.train --config lite --data $(DATA) --num-points 2048 --resume --no-progress
-STAGE2 := --stage motion --batch-size 64 --stride 10 --epochs 30 --threads 1
+STAGE2 := --stage motion --batch-size 64 --stride 10 --epochs 60 --threads 1
 train: $(STAMP)
 	@test -f $(DATA)/index.json || $(PY) -m model.data.synthetic --out $(DATA) --sequences 300 --seed 0
 	$(TRAIN) --out $(RUN) --stage contact --batch-size 8 --stride 10 --epochs 1 --threads 2
 	$(TRAIN) --out $(RUN)/peak --stage contact --batch-size 8 --stride 10 --epochs 1 --max-steps 300 --threads 2 \
 	  --init $(RUN)/contact.safetensors --peak-weight 0.01 --lr 2e-4
-	$(TRAIN) --out $(RUN) $(STAGE2) --contacts mix --contact-weights $(RUN)/peak/contact.safetensors \
+	$(TRAIN) --out $(RUN) $(STAGE2) --contacts mix --mix-fraction 0.8 --contact-weights $(RUN)/peak/contact.safetensors \
 	  > $(RUN)/motion.out 2>&1 & \
 	$(TRAIN) --out $(RUN) $(STAGE2) --no-contact > $(RUN)/motion_nocontact.out 2>&1; \
 	s=$$?; wait $$! || s=1; cat $(RUN)/motion.out $(RUN)/motion_nocontact.out; exit $$s
