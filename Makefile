@@ -88,7 +88,8 @@ train: $(STAMP)
 
 # The paper's tables on the synthetic test split, for the shipped weights (Markdown, JSON, PNG).
 evaluate: $(STAMP)
-	$(PY) -m model.evaluate --data $(DATA) --weights model/weights --out results
+	@test -f $(DATA)/index.json || $(PY) -m model.data.synthetic --out $(DATA) --sequences 300 --seed 0
+	$(PY) -m model.evaluate --data $(DATA) --weights model/weights --out results --no-progress
 
 clean:
 	rm -rf build dist .pytest_cache
