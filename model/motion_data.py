@@ -54,7 +54,7 @@ class MotionWindows(torch.utils.data.Dataset):
             raise ValueError("a mix of stage-1 contact points needs the stage-1 network")
         self.windows, self.skeleton = windows, windows.skeleton
         self.past, self.future = windows.past, windows.future
-        self.use_contact, self.mix = use_contact, float(mix) if stage1 is not None else 0.0
+        self.use_contact, self.mix = use_contact, float(mix)
         self.translation, self.seed, self.epoch = float(translation), seed, 0
         self.true_contacts = self.stage1_contacts = None
         if not use_contact:

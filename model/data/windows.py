@@ -25,6 +25,7 @@ import numpy as np
 import torch
 
 from ..skeleton import get_skeleton
+from .kinematics import rot_z
 from .sequence_io import MotionSequence
 
 
@@ -32,9 +33,7 @@ def random_turn(rng: np.random.Generator, translation: float) -> tuple[float, np
     """The training augmentation: a yaw in [0, 2 pi) about +z and a shift in [-translation,
     translation]^3. Returns (yaw, shift [3], rotation [3, 3]); apply as x @ rotation.T + shift."""
     yaw = float(rng.uniform(0.0, 2 * np.pi))
-    shift = rng.uniform(-translation, translation, 3)
-    c, sn = np.cos(yaw), np.sin(yaw)
-    return yaw, shift, np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
+    return yaw, rng.uniform(-translation, translation, 3), rot_z(yaw)
 
 
 class WindowDataset(torch.utils.data.Dataset):
