@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from .contact import contact_maps, contact_threshold, contact_points
+from .contact import contact_maps, contact_points, contact_threshold
 from .forecaster import Forecast
 from .skeleton import Skeleton
 

@@ -22,11 +22,10 @@ import numpy as np
 import torch
 
 from .baselines import ConstantVelocity, DampedConstantVelocity, ZeroVelocity
-from .checkpoint import read_checkpoint
+from .checkpoint import WEIGHTS_DIR
 from .contact import contact_maps, nearest_contact_points
-from .forecaster import WEIGHTS_DIR, Forecaster
+from .forecaster import Forecaster
 from .metrics import at_horizons, path_error, pose_error
-from .skeleton import get_skeleton
 
 FOOT_JOINTS = ("left_ankle", "right_ankle", "left_foot", "right_foot")
 _COLUMNS = ("0.5s", "1.0s", "1.5s", "2.0s", "mean")

@@ -13,13 +13,18 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .checkpoint import (DEFAULT_CONTACT_WEIGHTS, DEFAULT_MOTION_WEIGHTS, WEIGHTS_DIR, CheckpointError,
-                         CheckpointMeta, load_state, read_checkpoint)
+from .checkpoint import (
+    DEFAULT_CONTACT_WEIGHTS,
+    DEFAULT_MOTION_WEIGHTS,
+    CheckpointError,
+    CheckpointMeta,
+    load_state,
+    read_checkpoint,
+)
 from .contact import contact_maps, contact_points, contact_threshold
 from .contact_net import ContactNet, ContactNetConfig
 from .motion_net import MotionNet, MotionNetConfig
 from .skeleton import Skeleton, from_model_pose, get_skeleton, to_model_pose
-
 
 
 @dataclass

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import math
 import sys
 import time
@@ -22,16 +21,16 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, DistributedSampler
 
-from .checkpoint import CheckpointMeta, read_checkpoint, save_checkpoint, load_state
+from .checkpoint import CheckpointMeta, load_state, read_checkpoint, save_checkpoint
 from .contact import contact_maps
 from .contact_net import ContactNet, ContactNetConfig, contact_loss
-from .distributed import Distributed, convert_batchnorm
+from .data.motion_windows import MotionWindows, file_digest
 from .data.sequence_io import load_synthetic
 from .data.windows import WindowDataset
-from .motion_data import MotionWindows, file_digest
+from .distributed import Distributed, convert_batchnorm
 from .motion_net import MotionNet, MotionNetConfig, motion_loss
-from .optim import LEARNING_RATES, linear_decay, make_optimizer
-from .skeleton import get_skeleton, to_model_pose
+from .optim import linear_decay, make_optimizer
+from .skeleton import to_model_pose
 
 
 def parse_args(argv=None):

@@ -14,7 +14,7 @@ Our sequence files (.npz, written by `save_sequence`, e.g. by `python -m model.d
     behaviour            [F] int8            index into behaviour_names
     behaviour_names      [B] str
     solid_boxes          [K, 6] float32      the scene's solids (xmin, ymin, zmin, xmax, ymax, zmax)
-    solid_kinds          [K] int8            index into model.data.scenes.KIND_NAMES
+    solid_kinds          [K] int8            index into model.world.scenes.KIND_NAMES
 
 GTA-IM, as processed by the reference code (METHOD.md §1.1): `<recording>_r<room:03d>_sf<k>.npz`
 with `joints` [fn, 21, 3] float64 (the whole recording), `scene_points` [M, 3] (the 2 cm cloud of

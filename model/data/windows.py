@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from ..skeleton import get_skeleton
-from .kinematics import rot_z
+from ..world.kinematics import rot_z
 from .sequence_io import MotionSequence
 
 

@@ -20,7 +20,6 @@ from .feet import NEVER, SWING_PEAK, Plant, minimum_jerk, smoothstep
 from .paths import FPS, MIN_ROUTE, Route, at, speed_profile, timing
 from .scenes import CEILING, FLOOR, Flight, Scene, points_in_boxes
 
-
 MAX_FOOT_SPEED = 5.4        # m/s, peak of a swing (real feet reach ~3.5x walking speed)
 
 
@@ -110,7 +109,7 @@ def ankle_xy_of(body: Body, plant: Plant) -> np.ndarray:
     return plant.toe[:2] - np.array((c * v[0] - s * v[1], s * v[0] + c * v[1]))
 
 
-def _foot_extent(body, side):
+def foot_extent(body, side):
     """(heel behind ankle, toe tip ahead of ankle) along the foot (m)."""
     return -body.heel[side, 0], body.ankle_to_foot[side, 0] + body.toe_tip[side, 0]
 
@@ -127,7 +126,7 @@ def _tread_of(fl: Flight, along):
 def _snap(body, side, fl: Flight, up: bool, ankle_xy, k_feet, step_to, toe_out):
     """Place a step of a stair flight: (ankle_xy, yaw, ground, tread) or None when the step is
     not on the flight."""
-    back, front = _foot_extent(body, side)
+    back, front = foot_extent(body, side)
     a = fl.along(ankle_xy)
     k_self, k_other = k_feet[side], k_feet[1 - side]
     if up:
@@ -167,7 +166,7 @@ def _snap(body, side, fl: Flight, up: bool, ankle_xy, k_feet, step_to, toe_out):
 def _foot_clear(body: Body, side: int, ankle_xy, yaw, ground, boxes) -> bool:
     """Is a flat foot here clear (by 3 cm) of every solid that reaches its height (walls at a
     door, table legs, the side of a box)?"""
-    back, front = _foot_extent(body, side)
+    back, front = foot_extent(body, side)
     d = np.array((np.cos(yaw), np.sin(yaw)))
     xy = np.asarray(ankle_xy) + d[None] * np.array([-back, 0.0, front])[:, None]
     pts = np.concatenate([np.c_[xy, np.full(3, ground + h)] for h in (0.02, 0.1)])

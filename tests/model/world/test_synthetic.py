@@ -6,13 +6,13 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from model.data.character import sample_body
-from model.data.locomotion import ankle_xy_of
-from model.data.scenes import FLOOR, WALKABLE, points_in_boxes, surface_height
-from model.data.story import FEATURES, features_for
-from model.data.synthetic import SyntheticConfig, generate_motion, generate_sequence, split_of
-from model.data.timeline import TAGS
 from model.skeleton import SMPLX22, bone_lengths
+from model.world.character import sample_body
+from model.world.locomotion import ankle_xy_of
+from model.world.scenes import FLOOR, WALKABLE, points_in_boxes, surface_height
+from model.world.story import FEATURES, features_for
+from model.world.synthetic import SyntheticConfig, generate_motion, generate_sequence, split_of
+from model.world.timeline import TAGS
 
 FEET = [SMPLX22.index(n) for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]
 CONFIG = SyntheticConfig()          # the default data set (seed 0)

@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .contact import contact_maps, contact_points, contact_threshold, nearest_contact_points
-from .data.windows import WindowDataset, random_turn
-from .skeleton import to_model_pose
+from ..contact import contact_maps, contact_points, contact_threshold, nearest_contact_points
+from .windows import WindowDataset, random_turn
+from ..skeleton import to_model_pose
 
 _CACHE_VERSION = 1
 

@@ -15,7 +15,7 @@ import numpy as np
 from .character import sample_body
 from .locomotion import sample_gait
 from .scenes import FURNITURE, KIND_NAMES, Scene, Seat, generate_scene, points_in_boxes
-from .story import _stance_at, _try_activity
+from .story import stance_at, try_activity
 from .timeline import TAG, Timeline
 
 
@@ -71,10 +71,10 @@ def demo_world(seed: int = 0, min_walk: float = 3.0, tries: int = 400) -> DemoWo
             continue
         start_xy = xy[rng.choice(ok)]
         to_seat = seat.front - start_xy
-        stance = _stance_at(body, gait, scene, 0, start_xy, float(np.arctan2(to_seat[1], to_seat[0])))
+        stance = stance_at(body, gait, scene, 0, start_xy, float(np.arctan2(to_seat[1], to_seat[0])))
         scene.seats = [seat]                   # the walk goes to this chair and no other
         tl = Timeline(body, scene, stance)
-        if not _try_activity(tl, "sit", body, gait, scene, rng, reach=min_walk + 6.0, repeat=0.0):
+        if not try_activity(tl, "sit", body, gait, scene, rng, reach=min_walk + 6.0, repeat=0.0):
             continue
         motion = tl.finish()
         sitting = np.nonzero(motion.tag == TAG["sit"])[0]

@@ -13,8 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .behaviours import (direction, idle, plan_sit, plan_step, plan_touch, sit, step_up, touch,
-                         walk_segment)
+from .behaviours import direction, idle, plan_sit, plan_step, plan_touch, sit, step_up, touch, walk_segment
 from .character import Body
 from .feet import NEVER, Plant
 from .locomotion import Gait, Stance, foot_target
@@ -40,7 +39,7 @@ def standing_start(body: Body, gait: Gait, scene: Scene, rng) -> Stance:
     xy = _random_free(scene, level, rng)
     if xy is None:
         level, xy = 0, _random_free(scene, 0, rng)
-    return _stance_at(body, gait, scene, level, xy, float(rng.uniform(-np.pi, np.pi)))
+    return stance_at(body, gait, scene, level, xy, float(rng.uniform(-np.pi, np.pi)))
 
 
 def _nearby_first(rng, here, points, count):
@@ -53,7 +52,7 @@ def _nearby_first(rng, here, points, count):
     return list(rng.choice(len(points), size=min(count, len(points)), replace=False, p=w / w.sum()))
 
 
-def _stance_at(body, gait, scene, level, xy, yaw) -> Stance:
+def stance_at(body, gait, scene, level, xy, yaw) -> Stance:
     z = scene.levels[level].z
     lat = np.array((-np.sin(yaw), np.cos(yaw)))
     feet = []
@@ -89,7 +88,7 @@ def _start_at_activity(body, gait, scene, rng, kind, next_kind=None):
         for i in _order_near(rng, _places(scene, "sit"), near)[:4]:
             plan = plan_sit(body, gait, scene, scene.seats[i], rng)
             if plan is not None and scene.is_free(plan.seat.level, plan.stand_xy + direction(plan.seat.yaw) * 0.7):
-                st = _stance_at(body, gait, scene, plan.seat.level, plan.stand_xy, plan.seat.yaw)
+                st = stance_at(body, gait, scene, plan.seat.level, plan.stand_xy, plan.seat.yaw)
                 st.exit = plan.stand_xy + direction(plan.seat.yaw) * 0.7
                 return st, lambda tl: [sit(body, gait, tl.state, plan, rng)] + (
                     [sit(body, gait, replace(tl.state, pelvis=st.pelvis.copy()), plan, rng)] if rng.random() < 0.6 else [])
@@ -97,7 +96,7 @@ def _start_at_activity(body, gait, scene, rng, kind, next_kind=None):
         for i in _order_near(rng, _places(scene, "touch"), near)[:5]:
             plan = plan_touch(body, gait, scene, scene.touches[i], rng)
             if plan is not None:
-                st = _stance_at(body, gait, scene, plan.spot.level, plan.stand_xy, plan.yaw)
+                st = stance_at(body, gait, scene, plan.spot.level, plan.stand_xy, plan.yaw)
                 st.exit = plan.stand_xy + plan.spot.side * 0.5
                 return st, lambda tl: [touch(body, gait, tl.state, plan, rng)] + (
                     [touch(body, gait, replace(tl.state, pelvis=st.pelvis.copy()), plan, rng)] if rng.random() < 0.6 else [])
@@ -112,12 +111,12 @@ def _start_at_activity(body, gait, scene, rng, kind, next_kind=None):
                 (-travel[1], travel[0])) * rng.uniform(-0.8, 0.8)
             if scene.is_free(level, xy):
                 yaw = float(np.arctan2(travel[1], travel[0]) + rng.uniform(-1.5, 1.5))
-                return _stance_at(body, gait, scene, level, xy, yaw), lambda tl: []
+                return stance_at(body, gait, scene, level, xy, yaw), lambda tl: []
     elif kind == "step":
         for i in _order_near(rng, _places(scene, "step"), near)[:4]:
             plan = plan_step(body, gait, scene.steps[i], rng)
             if plan is not None and scene.is_free(plan.step.level, plan.stand_xy + plan.step.normal * 0.55):
-                st = _stance_at(body, gait, scene, plan.step.level, plan.stand_xy, plan.yaw)
+                st = stance_at(body, gait, scene, plan.step.level, plan.stand_xy, plan.yaw)
                 st.exit = plan.stand_xy + plan.step.normal * 0.55
                 def perform(tl):
                     out = step_up(body, gait, scene, tl.state, plan, rng)
@@ -152,7 +151,7 @@ def _walk_to(tl: Timeline, body, gait, scene, rng, level, goal_xy, final_xy, fin
     return True
 
 
-def _try_activity(tl: Timeline, kind: str, body, gait, scene, rng, reach: float = MAX_ROUTE,
+def try_activity(tl: Timeline, kind: str, body, gait, scene, rng, reach: float = MAX_ROUTE,
                   repeat: float = 0.15) -> bool:
     """Walk to and do one activity of this kind (again, with probability `repeat`); False when
     none is reachable within `reach` metres of route (nothing is added then)."""
@@ -347,7 +346,7 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
     while tl.n < int(frames * 3.0):
         kind = nearest_next()
         featured = kind in chosen
-        if _try_activity(tl, kind, body, gait, scene, rng, 7.0 if featured else MAX_ROUTE,
+        if try_activity(tl, kind, body, gait, scene, rng, 7.0 if featured else MAX_ROUTE,
                          0.6 if featured else 0.15):
             failures = 0
             continue

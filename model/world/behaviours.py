@@ -15,7 +15,7 @@ import numpy as np
 from .character import Body
 from .feet import NEVER, Plant, minimum_jerk, smoothstep
 from .kinematics import ARM_MODES, Controls, solve_pose
-from .locomotion import Gait, Segment, Stance, ankle_xy_of, foot_target, walk, wrap, _foot_extent
+from .locomotion import Gait, Segment, Stance, ankle_xy_of, foot_extent, foot_target, walk, wrap
 from .paths import FPS, Route
 from .scenes import CLUTTER, FURNITURE, WALL, Scene, Seat, StepUp, TouchSpot, points_in_boxes
 from .timeline import TAG
@@ -175,7 +175,7 @@ def plan_sit(body: Body, gait: Gait, scene: Scene, seat: Seat, rng) -> SitPlan |
     hip_z = seat.height + 0.085 * k
     v = hip_z - (floor + body.ankle_height)
     reach = 0.93 * body.leg_length.min()
-    back, front = _foot_extent(body, 0)
+    back, front = foot_extent(body, 0)
     # Feet this far in front of the seat's edge: heels clear of it, and room for the knees while
     # turning and backing up to it.
     least = d_in + max(back + 0.06, 0.22)
@@ -366,7 +366,7 @@ class StepPlan:
 
 def plan_step(body: Body, gait: Gait, step: StepUp, rng) -> StepPlan | None:
     n = step.normal
-    back, front = _foot_extent(body, 0)
+    back, front = foot_extent(body, 0)
     if step.depth < back + front + 0.1:
         return None
     stand_xy = step.edge + n * (front + rng.uniform(0.06, 0.14))
@@ -438,7 +438,7 @@ def step_up(body: Body, gait: Gait, scene: Scene, state: Stance, plan: StepPlan,
     # Down: backwards onto where the feet were, or forwards off the near edge after the turn.
     forward = down_yaw != plan.yaw
     n_dir = st.normal
-    back, front = _foot_extent(body, 0)
+    back, front = foot_extent(body, 0)
     floor = float(scene.surface_height(plan.stand_xy, st.top - 0.1))
     lat = np.array((-np.sin(down_yaw), np.cos(down_yaw)))
     base = st.edge + n_dir * (back + rng.uniform(0.1, 0.18)) if forward else plan.stand_xy

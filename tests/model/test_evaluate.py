@@ -4,14 +4,13 @@ import json
 import numpy as np
 import pytest
 import torch
+from blender_scenes import write_checkpoints
 
 from model import evaluate
 from model.checkpoint import CheckpointMeta, save_checkpoint
-from model.data.synthetic import SyntheticConfig, generate_dataset
 from model.motion_net import MotionNet, MotionNetConfig
 from model.skeleton import SMPLX22
-
-from blender_scenes import write_checkpoints
+from model.world.synthetic import SyntheticConfig, generate_dataset
 
 
 def _floor(n=400, size=2.0, z=0.0):

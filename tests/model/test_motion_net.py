@@ -1,7 +1,7 @@
 import torch
 
 from model.motion_net import MotionNet, MotionNetConfig, motion_loss
-from model.skeleton import SMPLX22, to_model_pose
+from model.skeleton import to_model_pose
 
 
 def _batch(b=4, j=22, seed=0):

@@ -3,9 +3,9 @@ the checks the demo applies to its forecast."""
 import numpy as np
 import pytest
 
-from model.data.demo import check_forecast, demo_world
-from model.data.scenes import FURNITURE
 from model.skeleton import SMPLX22
+from model.world.demo_world import check_forecast, demo_world
+from model.world.scenes import FURNITURE
 
 FEET = [SMPLX22.index(n) for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]
 

@@ -9,11 +9,11 @@ import pytest
 import torch
 
 from model.checkpoint import read_checkpoint
-from model.data.synthetic import SyntheticConfig, generate_dataset
 from model.motion_net import MotionNet, MotionNetConfig, motion_loss
 from model.skeleton import to_model_pose
+from model.world.synthetic import SyntheticConfig, generate_dataset
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

@@ -3,10 +3,10 @@ in the demo's room toward where it is going."""
 import numpy as np
 import pytest
 
-from model.checkpoint import read_meta
-from model.data.demo import demo_world
-from model.data.surfaces import sample_scene_points
-from model.forecaster import DEFAULT_CONTACT_WEIGHTS, DEFAULT_MOTION_WEIGHTS, WEIGHTS_DIR, Forecaster
+from model.checkpoint import DEFAULT_CONTACT_WEIGHTS, DEFAULT_MOTION_WEIGHTS, WEIGHTS_DIR, read_meta
+from model.forecaster import Forecaster
+from model.world.demo_world import demo_world
+from model.world.surfaces import sample_scene_points
 
 
 def test_the_shipped_weights_fit_the_budget_and_say_what_they_are():

@@ -7,14 +7,13 @@ import torch
 from model.contact import contact_maps, contact_points, contact_threshold, nearest_contact_points
 from model.contact_net import ContactNet, ContactNetConfig
 from model.data.windows import WindowDataset
-from model.motion_data import MotionWindows
+from model.data.motion_windows import MotionWindows
 from model.skeleton import to_model_pose
-from tests.test_data_windows import _walker
 
 
 @pytest.fixture(scope="module")
-def windows():
-    return WindowDataset([_walker(frames=160), _walker(frames=130, seed=1)], num_points=300, stride=10)
+def windows(walker):
+    return WindowDataset([walker(frames=160), walker(frames=130, seed=1)], num_points=300, stride=10)
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +68,7 @@ def test_the_mix_gives_a_fraction_of_the_windows_stage_one_contact_points(window
                for k in range(len(windows))) < len(windows)
 
 
-def test_the_cache_is_read_back_only_for_the_same_windows_and_weights(windows, stage1, tmp_path):
+def test_the_cache_is_read_back_only_for_the_same_windows_and_weights(windows, stage1, tmp_path, walker):
     cache = tmp_path / "motion_windows.pt"
     logs = []
     first = MotionWindows(windows, stage1=stage1, stage1_id="abc", cache=cache, log=logs.append)
@@ -80,14 +79,14 @@ def test_the_cache_is_read_back_only_for_the_same_windows_and_weights(windows, s
         assert torch.equal(first[k]["contacts"], again[k]["contacts"])
     logs.clear()
     MotionWindows(windows, stage1=stage1, stage1_id="other weights", cache=cache, log=logs.append)
-    other = WindowDataset([_walker(frames=160)], num_points=300, stride=10)
+    other = WindowDataset([walker(frames=160)], num_points=300, stride=10)
     MotionWindows(other, stage1=stage1, stage1_id="other weights", cache=cache, log=logs.append)
     assert not logs
 
 
-def test_bad_setups_are_refused(windows):
+def test_bad_setups_are_refused(windows, walker):
     with pytest.raises(ValueError, match="unaugmented"):
-        MotionWindows(WindowDataset([_walker()], num_points=100, train=True))
+        MotionWindows(WindowDataset([walker()], num_points=100, train=True))
     with pytest.raises(ValueError, match="stage-1 network"):
         MotionWindows(windows, mix=0.5)
     plain = MotionWindows(windows, use_contact=False)

@@ -17,8 +17,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .character import ANKLE, ELBOW, FOOT, HIP, PELVIS, WRIST, Body
-from .feet import FLAT, LEG_REACH, NEVER, TOE, foot_tracks, gait_phase, lower_to_limit, \
-    pelvis_height_limit, smoothstep
+from .feet import FLAT, LEG_REACH, NEVER, TOE, foot_tracks, gait_phase, lower_to_limit, pelvis_height_limit, smoothstep
 from .kinematics import ARM_MODES, Controls, ankle_from_toe, hip_positions, solve_pose
 from .locomotion import Segment, Stance
 from .scenes import CEILING, WALKABLE, Scene

@@ -3,7 +3,6 @@ import math
 import subprocess
 import sys
 
-import numpy as np
 import torch
 
 from model.contact import contact_maps, contact_points, contact_threshold, nearest_contact_points
@@ -57,7 +56,7 @@ def test_contact_maps_for_20000_points_90_frames_batch_8_stay_under_2_gb():
         "after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
         "print(json.dumps({'peak_mb': (after - before) / 1024, 'numel': m.numel()}))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         cwd=str(__import__("pathlib").Path(__file__).resolve().parents[1]))
+                         cwd=str(__import__("pathlib").Path(__file__).resolve().parents[2]))
     res = json.loads(out.stdout.strip().splitlines()[-1])
     assert res["numel"] == 8 * 90 * 22 * 20000
     assert res["peak_mb"] < 2048, res

@@ -35,7 +35,8 @@ def test_round_trip_keeps_every_tensor_and_the_metadata(tmp_path):
 def test_the_file_is_readable_as_plain_safetensors_layout(tmp_path):
     p = tmp_path / "m.safetensors"
     _save(p)
-    import json, struct
+    import json
+    import struct
     raw = p.read_bytes()
     (n,) = struct.unpack("<Q", raw[:8])
     header = json.loads(raw[8:8 + n])
@@ -125,9 +126,10 @@ def test_read_meta_gives_the_metadata_from_the_header_alone(tmp_path):
 
 
 def test_the_checkpoint_module_imports_without_torch():
-    import subprocess, sys
+    import subprocess
+    import sys
     code = ("import sys; sys.modules['torch'] = None\n"
             "import model.checkpoint as c; print(c.FORMAT_VERSION)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         cwd=str(__import__('pathlib').Path(__file__).resolve().parents[1]))
+                         cwd=str(__import__('pathlib').Path(__file__).resolve().parents[2]))
     assert out.returncode == 0, out.stderr

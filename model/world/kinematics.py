@@ -14,8 +14,24 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .character import (ANKLE, COLLAR, ELBOW, FOOT, HEAD, HIP, KNEE, NECK, PELVIS, SHOULDER,
-                        SIDE_SIGN, SPINE1, SPINE2, SPINE3, WRIST, Body)
+from .character import (
+    ANKLE,
+    COLLAR,
+    ELBOW,
+    FOOT,
+    HEAD,
+    HIP,
+    KNEE,
+    NECK,
+    PELVIS,
+    SHOULDER,
+    SIDE_SIGN,
+    SPINE1,
+    SPINE2,
+    SPINE3,
+    WRIST,
+    Body,
+)
 
 ARM_MODES = ("world", "pelvis", "chest", "thigh")
 MIRROR = np.array([[1.0, 1.0, 1.0], [1.0, -1.0, 1.0]])      # left-side offsets -> (left, right)

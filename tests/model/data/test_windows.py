@@ -9,36 +9,15 @@ from model.data.sequence_io import MotionSequence
 from model.data.windows import WindowDataset
 
 
-def _walker(frames=200, skeleton="smplx22", joints=22, root=0, points=None, labels=True, seed=0):
-    """A body gliding along +x at 1 m/s over a 2 cm floor grid with a wall at x = 5 m."""
-    rng = np.random.default_rng(seed)
-    offsets = rng.normal(0, 0.3, (joints, 3))
-    offsets[root] = 0
-    path = np.stack([np.arange(frames) / 30.0, np.full(frames, 1.0), np.full(frames, 0.95)], -1)
-    x = path[:, None] + offsets[None]
-    if points is None:
-        g = np.arange(-1, 7, 0.02)
-        floor = np.stack(np.meshgrid(g, np.arange(-1.5, 3.5, 0.02)), -1).reshape(-1, 2)
-        wall = np.stack(np.meshgrid(np.arange(-1.5, 3.5, 0.02), np.arange(0, 2.5, 0.02)), -1).reshape(-1, 2)
-        points = np.concatenate([np.c_[floor, np.zeros(len(floor))], np.c_[np.full(len(wall), 5.0), wall]])
-    contact = behaviour = names = None
-    if labels:
-        contact = -np.ones((frames, joints), int)
-        contact[::2, 7] = rng.integers(0, len(points), frames // 2 + frames % 2)
-        behaviour, names = np.arange(frames) % 6, ("idle", "walk", "stairs", "sit", "step_up", "touch")
-    return MotionSequence(joints=x, scene_points=points, skeleton=skeleton, fps=30.0, scene_id="s",
-                          name="walker", contact_joint_point=contact, behaviour=behaviour, behaviour_names=names)
-
-
-def test_windows_are_90_frames_every_stride_frames():
-    seq = _walker(frames=200)
+def test_windows_are_90_frames_every_stride_frames(walker):
+    seq = walker(frames=200)
     assert len(WindowDataset([seq])) == (200 - 90) // 5 + 1
     assert len(WindowDataset([seq], stride=10)) == (200 - 90) // 10 + 1
     assert WindowDataset([seq])[0]["joints"].shape == (90, 22, 3)
 
 
-def test_items_are_centred_on_the_root_at_the_last_observed_frame():
-    seq = _walker()
+def test_items_are_centred_on_the_root_at_the_last_observed_frame(walker):
+    seq = walker()
     ds = WindowDataset([seq], num_points=500)
     for k in (0, 7):
         item = ds[k]
@@ -48,8 +27,8 @@ def test_items_are_centred_on_the_root_at_the_last_observed_frame():
         np.testing.assert_allclose(item["joints"] + item["origin"], seq.joints[start:start + 90], atol=1e-5)
 
 
-def test_scene_is_cropped_to_a_2_5_m_ball_around_that_root():
-    seq = _walker()
+def test_scene_is_cropped_to_a_2_5_m_ball_around_that_root(walker):
+    seq = walker()
     ds = WindowDataset([seq], num_points=4000)
     item = ds[10]
     d = item["points"].norm(dim=-1)
@@ -62,37 +41,37 @@ def test_scene_is_cropped_to_a_2_5_m_ball_around_that_root():
     assert nearest.max() < 1e-5
 
 
-def test_points_are_drawn_without_replacement_when_the_crop_has_enough():
-    item = WindowDataset([_walker()], num_points=5000)[3]
+def test_points_are_drawn_without_replacement_when_the_crop_has_enough(walker):
+    item = WindowDataset([walker()], num_points=5000)[3]
     assert item["points"].shape == (5000, 3)
     assert len(np.unique(item["points"].numpy(), axis=0)) == 5000
 
 
-def test_points_repeat_only_when_the_crop_has_fewer_than_n():
+def test_points_repeat_only_when_the_crop_has_fewer_than_n(walker):
     few = np.random.default_rng(1).uniform(-1.0, 1.0, (300, 3)) + (1.5, 1.0, 0.5)
-    item = WindowDataset([_walker(points=few)], num_points=1000)[0]
+    item = WindowDataset([walker(points=few)], num_points=1000)[0]
     pts = item["points"].numpy() + item["origin"].numpy()
     crop = few[np.linalg.norm(few - item["origin"].numpy(), axis=1) <= 2.5]
     assert pts.shape == (1000, 3)
     assert len(np.unique(pts.round(5), axis=0)) == len(crop)          # all of them, plus repeats
 
 
-def test_windows_with_an_empty_crop_are_left_out():
+def test_windows_with_an_empty_crop_are_left_out(walker):
     far = np.array([[100.0, 100.0, 0.0]] * 10)
     with pytest.raises(ValueError):
         WindowDataset([])
-    assert len(WindowDataset([_walker(points=far)])) == 0
+    assert len(WindowDataset([walker(points=far)])) == 0
 
 
-def test_no_augmentation_at_test_time_and_items_are_reproducible():
-    ds = WindowDataset([_walker()], num_points=800, train=False, seed=3)
+def test_no_augmentation_at_test_time_and_items_are_reproducible(walker):
+    ds = WindowDataset([walker()], num_points=800, train=False, seed=3)
     a, b = ds[5], ds[5]
     assert float(a["yaw"]) == 0.0 and torch.all(a["shift"] == 0)
     assert torch.equal(a["points"], b["points"]) and torch.equal(a["joints"], b["joints"])
 
 
-def test_training_items_turn_about_z_and_shift_rigidly():
-    seq = _walker()
+def test_training_items_turn_about_z_and_shift_rigidly(walker):
+    seq = walker()
     test_item = WindowDataset([seq], num_points=800, train=False, seed=3)[5]
     ds = WindowDataset([seq], num_points=800, train=True, seed=3)
     item = ds[5]
@@ -116,8 +95,8 @@ def test_training_items_turn_about_z_and_shift_rigidly():
     assert float(ds[5]["yaw"]) != yaw
 
 
-def test_contact_labels_and_behaviour_follow_the_window():
-    seq = _walker()
+def test_contact_labels_and_behaviour_follow_the_window(walker):
+    seq = walker()
     ds = WindowDataset([seq], num_points=500, train=True, seed=1)
     item = ds[2]
     start = ds.items[2, 1]
@@ -135,25 +114,25 @@ def test_contact_labels_and_behaviour_follow_the_window():
     assert torch.equal(item["behaviour"], torch.from_numpy(seq.behaviour[start:start + 90].astype(np.int64)))
 
 
-def test_one_class_serves_gtaim_sequences_with_their_own_root():
-    seq = _walker(skeleton="gtaim21", joints=21, root=14, labels=False)
+def test_one_class_serves_gtaim_sequences_with_their_own_root(walker):
+    seq = walker(skeleton="gtaim21", joints=21, root=14, labels=False)
     ds = WindowDataset([seq], num_points=300)
     item = ds[0]
     assert item["joints"].shape == (90, 21, 3) and "contact_points" not in item and "behaviour" not in item
     np.testing.assert_allclose(item["joints"][29, 14], 0.0, atol=1e-6)
 
 
-def test_batches_collate_with_a_dataloader():
-    ds = WindowDataset([_walker(), _walker(seed=2)], num_points=256, train=True)
+def test_batches_collate_with_a_dataloader(walker):
+    ds = WindowDataset([walker(), walker(seed=2)], num_points=256, train=True)
     batch = next(iter(torch.utils.data.DataLoader(ds, batch_size=4, shuffle=True)))
     assert batch["joints"].shape == (4, 90, 22, 3) and batch["points"].shape == (4, 256, 3)
     assert batch["joints"].dtype == torch.float32 and batch["contact_points"].shape == (4, 90, 22, 4)
 
 
-def test_mixed_skeletons_or_frame_rates_are_refused():
+def test_mixed_skeletons_or_frame_rates_are_refused(walker):
     with pytest.raises(ValueError, match="skeleton"):
-        WindowDataset([_walker(), _walker(skeleton="gtaim21", joints=21, root=14, labels=False)])
-    seq = _walker()
+        WindowDataset([walker(), walker(skeleton="gtaim21", joints=21, root=14, labels=False)])
+    seq = walker()
     seq.fps = 25.0
     with pytest.raises(ValueError, match="fps"):
         WindowDataset([seq])
