@@ -14,7 +14,7 @@ import torch
 from torch import nn
 
 from .dct import dct_matrix, dct_of_padded, idct_matrix
-from .optim import init_small
+from .layers import init_small
 from .pvcnn import FeaturePropagation, FPSpec, SASpec, SetAbstraction
 
 # The authors' blocks (cfg/gta_stage1_PVCNN2_DCT_CONT.yml; METHOD.md §2.3 table): 15.23M params.

@@ -12,7 +12,7 @@ import torch
 import torch.nn as nn
 
 from .dct import dct_matrix, dct_of_padded, idct_matrix
-from .optim import init_small
+from .layers import init_small
 
 
 @dataclass

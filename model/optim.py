@@ -36,9 +36,3 @@ def linear_decay(optimizer: torch.optim.Optimizer, total_steps: int, fixed: int 
         return 1.0 - max(0, step - fixed) / float(total_steps - fixed + 1)
     return torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
 
-
-def init_small(layer: torch.nn.Linear, std: float = 1e-4) -> None:
-    """Start a residual output layer near zero, so the network starts at what its residual
-    connection passes through; not exactly zero, so gradients reach the layers before it."""
-    torch.nn.init.normal_(layer.weight, std=std)
-    torch.nn.init.zeros_(layer.bias)

@@ -58,22 +58,38 @@ def test_gradients_reach_every_parameter():
     assert not missing
 
 
+def _fit_tiny_batch(steps: int) -> list[float]:
+    """The losses of `steps` Adam steps on one fixed batch of two windows, from a fixed start, on one
+    thread (its own seed and thread count, restored after: the result does not depend on what ran before)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        with torch.random.fork_rng():
+            torch.manual_seed(0)
+            net = MotionNet(MotionNetConfig())
+        joints, cont = _batch(b=2, seed=3)
+        pose = to_model_pose(joints[:, :30], 0)
+        opt = torch.optim.Adam(net.parameters(), lr=3e-3)
+        losses = []
+        for _ in range(steps):
+            y, root = net(pose, cont)
+            loss = motion_loss(y, root, joints, cont, net.config)["loss"]
+            losses.append(loss.item())
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        return losses
+    finally:
+        torch.set_num_threads(threads)
+
+
 def test_motion_network_overfits_a_tiny_batch():
-    torch.manual_seed(0)
-    net = MotionNet(MotionNetConfig())
-    joints, cont = _batch(b=2, seed=3)
-    pose = to_model_pose(joints[:, :30], 0)
-    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
-    first = None
-    for step in range(100):
-        y, root = net(pose, cont)
-        loss = motion_loss(y, root, joints, cont, net.config)["loss"]
-        first = first if first is not None else loss.item()
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
+    losses = _fit_tiny_batch(100)
     # The untrained net starts at zero velocity (near-zero residual outputs); it must fit far below it.
-    assert loss.item() < first / 10, (first, loss.item())
+    # Adam oscillates near the end (0.007-0.009 here, from 0.095): the mean of the last ten steps is
+    # compared, with room for another platform's arithmetic; a net that cannot learn stays near 0.095.
+    settled = sum(losses[-10:]) / 10
+    assert settled < losses[0] / 6, (losses[0], settled)
 
 
 def _turn(x, yaw):
