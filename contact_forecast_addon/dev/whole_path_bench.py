@@ -3,19 +3,24 @@ demo's skinned character, timed step by step.
 
 The scene is the demo's room and walk, plus a floor under it subdivided by a modifier and a
 high-poly prop instanced from a collection around the character, so the sampling has to read
-modifier-evaluated meshes and instances. `run_bench` times warm forecasts (median per step), and
-bulk keying against per-key `keyframe_insert`; the cold forecast (torch import and weight loading)
-is timed by the runner in a fresh process on the saved file.
+modifier-evaluated meshes and instances. `time_forecasts` times warm forecasts (median per step),
+and `time_keying` bulk keying against per-key `keyframe_insert`; the cold forecast (torch import and
+weight loading) is timed by dev/run.py in a fresh process on the saved file.
+
+A developer tool that runs from the source tree (dev/ is not in the extension zip): `api` is the
+installed extension's public API; the bulk keying helpers come from the installed package too.
 """
 from __future__ import annotations
 
+import importlib
 import statistics
 import time
 
 import numpy as np
 
-from ..model.data.demo import demo_world
-from .demo import build_demo
+from model.world.demo_world import demo_world
+
+from .demo_scene import build_demo
 
 STEPS = ("read_past", "sample_scene", "contact_maps", "contact_net", "motion_net", "retarget",
          "contact_cleanup", "keying", "contact_empties", "preview", "total")
@@ -48,12 +53,18 @@ def _prop_collection(bpy, subdivisions: int):
     return props
 
 
-def build_bench_scene(bpy, seed: int = 0, ground_levels: int = 9, prop_subdivisions: int = 6,
+def installed_module(api, name: str):
+    """A module of the installed add-on, next to its API: name "blender_data.keying" is
+    bl_ext.<repository>.contact_forecast.contact_forecast_addon.blender_data.keying."""
+    return importlib.import_module(f"{api.__name__.rsplit('.', 1)[0]}.{name}")
+
+
+def build_bench_scene(bpy, api, seed: int = 0, ground_levels: int = 9, prop_subdivisions: int = 6,
                       instances: int = 24) -> dict:
     """The demo scene plus ~1M triangles near the character. Returns the demo's objects, the
     forecast frame and the evaluated triangle count."""
     world = demo_world(seed)
-    made = build_demo(bpy, world)
+    made = build_demo(bpy, api, world)
     scene = bpy.context.scene
     extra = bpy.data.collections.new("Bench geometry")
     scene.collection.children.link(extra)
@@ -114,11 +125,10 @@ def time_forecasts(bpy, api, rig, frame: int, runs: int = 7) -> dict:
     return med
 
 
-def time_keying(bpy, rig, frames: int = 60) -> dict:
-    """Keying the rig's rotations over `frames` frames: the add-on's bulk helper against one
+def time_keying(bpy, api, rig, frames: int = 60) -> dict:
+    """Keying the rig's rotations over `frames` frames: the installed add-on's bulk helper against one
     `keyframe_insert` per bone, channel group and frame (on a scratch copy of the rig)."""
-    from . import keying
-
+    keying = installed_module(api, "blender_data.keying")
     scene = bpy.context.scene
     copy = rig.copy()
     copy.animation_data_clear()

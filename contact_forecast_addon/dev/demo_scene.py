@@ -1,10 +1,13 @@
 """The demo scene, built in code (bpy): a generated room with stairs, a chair and a table, and a
 skinned SMPL-X-named character keyed with a walk toward the chair.
 
-`build_demo(world)` makes it from `model.data.demo.demo_world`; `run_demo(out)` also forecasts from
-the last walked frame with the shipped weights, renders preview frames (Workbench), saves the .blend
-and checks the promises of the demo (heading to the chair, no foot in the floor, no root in the
-furniture). `build_character` is also the benchmark's character.
+`build_demo(bpy, api, world)` makes it from `model.world.demo_world.demo_world`; `run_demo(bpy, api,
+out)` also forecasts from the last walked frame with the shipped weights, renders preview frames
+(Workbench), saves the .blend and checks the promises of the demo (heading to the chair, no foot in
+the floor, no root in the furniture). `build_character` is also the benchmark's character.
+
+A developer tool that runs from the source tree (dev/ is not in the extension zip): `api` is the
+installed extension's public API (`import contact_forecast`, see contact_forecast_addon/api.py).
 """
 from __future__ import annotations
 
@@ -14,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model.data.demo import DemoWorld, check_forecast, demo_world
-from ..model.skeleton import SMPLX22
+from model.skeleton import SMPLX22
+from model.world.demo_world import DemoWorld, check_forecast, demo_world
 
 # Each joint's bone points at this child joint; bones of the other joints (leaves) continue their
 # parent's direction.
@@ -76,7 +79,8 @@ def tube_mesh_arrays(heads: np.ndarray, tails: np.ndarray, radii: np.ndarray, si
         axis = t - h
         axis = axis / max(np.linalg.norm(axis), 1e-9)
         ref = np.array([0.0, 0.0, 1.0]) if abs(axis[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-        u = np.cross(axis, ref); u /= np.linalg.norm(u)
+        u = np.cross(axis, ref)
+        u /= np.linalg.norm(u)
         v = np.cross(axis, u)
         ring = np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v
         verts.append(np.concatenate([h + r * ring, t + 0.8 * r * ring]))
@@ -167,11 +171,10 @@ def _look_at(camera, target) -> None:
     camera.rotation_euler = direction.to_track_quat('-Z', 'Y').to_euler()
 
 
-def build_demo(bpy, world: DemoWorld) -> dict:
+def build_demo(bpy, api, world: DemoWorld) -> dict:
     """Build the demo in the current (empty) scene: the room's boxes by kind, the character with the
-    walk keyed up to the forecast frame, a camera and a light. Returns the objects by role."""
-    from .api import ForecastSettings, apply, key_prediction
-
+    walk keyed up to the forecast frame with `api` (the add-on's API), a camera and a light. Returns
+    the objects by role."""
     scene = bpy.context.scene
     scene.render.fps, scene.render.fps_base = 30, 1.0
     room = bpy.data.collections.new("Demo room")
@@ -191,9 +194,9 @@ def build_demo(bpy, world: DemoWorld) -> dict:
     # model frame k is scene frame k + 2, after the rest pose (= the first frame) at frames 0-1.
     scene.frame_start = 0
     scene.frame_set(1)
-    key_prediction(bpy.context, rig, joints[:f + 1], frame=1,
-                   settings=ForecastSettings(contact_cleanup=False, blend_frames=0))
-    apply(bpy.context, rig)
+    api.key_prediction(bpy.context, rig, joints[:f + 1], frame=1,
+                       settings=api.ForecastSettings(contact_cleanup=False, blend_frames=0))
+    api.apply(bpy.context, rig)
     scene.frame_start = 1
     scene.frame_end = f + 2 + 60
     scene.frame_set(f + 2)
@@ -263,20 +266,19 @@ def _show_in_renders(bpy, result, marker_radius: float = 0.05, point_radius: flo
                 mod[item.identifier] = point_radius
 
 
-def run_demo(bpy, out: Path, seed: int = 0, render_frames=(10, 30, 60), resolution=(640, 360)) -> dict:
-    """Build the demo, forecast with the shipped weights, render and save into `out`; returns the
-    report (timings, checks, files). The scene is built in the current, empty file."""
-    from .api import ForecastSettings, forecast
-
+def run_demo(bpy, api, out: Path, seed: int = 0, render_frames=(10, 30, 60), resolution=(640, 360)) -> dict:
+    """Build the demo, forecast with the shipped weights through `api` (the add-on's API), render and
+    save into `out`; returns the report (timings, checks, files). The scene is built in the current,
+    empty file."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     world = demo_world(seed)
-    made = build_demo(bpy, world)
+    made = build_demo(bpy, api, world)
     rig = made["rig"]
     frame = world.forecast_frame + 2
     t1 = time.perf_counter()
-    result = forecast(bpy.context, rig, frame=frame, settings=ForecastSettings(seed=seed))
+    result = api.forecast(bpy.context, rig, frame=frame, settings=api.ForecastSettings(seed=seed))
     t2 = time.perf_counter()
     frames = result.frames.astype(int)
     heads = evaluated_heads(bpy, rig, frames)
