@@ -25,14 +25,15 @@ from types import ModuleType
 
 import build_extension as _build
 
+if str(_build.REPO_ROOT) not in sys.path:      # run as a script (run_in_blender's child side)
+    sys.path.insert(0, str(_build.REPO_ROOT))
+# Blender's user folders, isolated the way the batch command isolates its workers'.
+from contact_forecast_addon.cli.blender_setup import isolate_user_resources  # noqa: E402
+
 # The build `make extension` runs, shared with the tests.
 REPO_ROOT = _build.REPO_ROOT
 manifest, build_extension, validate_extension = _build.manifest, _build.build_extension, _build.validate_extension
 REPOSITORY = "user_default"  # the user extension repository every Blender has
-
-# Overrides that would win over BLENDER_USER_RESOURCES and leak a developer's own Blender setup into tests.
-_USER_PATH_OVERRIDES = ("BLENDER_USER_CONFIG", "BLENDER_USER_SCRIPTS", "BLENDER_USER_DATAFILES",
-                        "BLENDER_USER_EXTENSIONS")
 
 
 class RecordingLayout:
@@ -63,14 +64,6 @@ class BlenderError(RuntimeError):
 
 def bpy_installed() -> bool:
     return importlib.util.find_spec("bpy") is not None
-
-
-def isolate_user_resources(path: Path, environ: dict | None = None) -> None:
-    """Point Blender's user folders (preferences, extensions) at `path`. Must happen before `import bpy`."""
-    environ = os.environ if environ is None else environ
-    for name in _USER_PATH_OVERRIDES:
-        environ.pop(name, None)
-    environ["BLENDER_USER_RESOURCES"] = str(path)
 
 
 def import_bpy():
