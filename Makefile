@@ -4,11 +4,11 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: test test-lts bench-model train evaluate venv clean extension batch demo bench
+.PHONY: test lint test-lts bench-model train evaluate venv clean extension batch demo bench
 
-# The Blender-facing tests, also run on the LTS bpy wheels (Blender 4.2 and 4.5).
-BLENDER_TESTS := tests/test_extension.py tests/test_joint_maps.py tests/test_retarget.py \
-	tests/test_batch.py tests/test_release.py $(wildcard tests/test_blender_*.py)
+# The Blender-facing tests (the tests of contact_forecast_addon/), also run on the LTS bpy wheels
+# (Blender 4.2 and 4.5).
+BLENDER_TESTS := tests/contact_forecast_addon
 LTS_BPY := 4.2.0 4.5.4
 
 $(STAMP): requirements-dev.txt pyproject.toml
@@ -19,8 +19,14 @@ $(STAMP): requirements-dev.txt pyproject.toml
 
 venv: $(STAMP)
 
-test: $(STAMP)
+test: lint
 	$(PY) -m pytest -q tests
+
+# ruff (pyflakes, pycodestyle, import order) and pylint's duplicate-code check over the sources.
+lint: $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m pylint --disable=all --enable=duplicate-code --min-similarity-lines=8 --score=n \
+	  contact_forecast_addon model tests
 
 # One venv per LTS wheel under build/; numpy < 2 as those wheels need, torch from the pinned build.
 test-lts:

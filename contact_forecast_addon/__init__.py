@@ -11,7 +11,8 @@ from __future__ import annotations
 import sys
 
 # The extension's own module name (bl_ext.<repository>.contact_forecast): preferences are stored under it.
-from .. import __package__ as ADDON_PACKAGE
+# Computed, not imported, so that this package also imports from a source tree (the batch command, dev/).
+ADDON_PACKAGE = __package__.rpartition(".")[0]
 
 API_MODULE = "contact_forecast"
 
@@ -19,7 +20,7 @@ API_MODULE = "contact_forecast"
 def _packages_folder():
     import bpy
 
-    from .torch_install import packages_dir
+    from .environment.torch_install import packages_dir
 
     return packages_dir(bpy.utils.extension_path_user(ADDON_PACKAGE, path="", create=False))
 
@@ -27,9 +28,11 @@ def _packages_folder():
 def register():
     import bpy
 
-    from . import api, status, torch_install
-    from .classes import CLASSES
-    from .properties import ContactForecastSceneSettings
+    from . import api
+    from .environment import torch_install
+    from .environment import torch_status as status
+    from .ui.classes import CLASSES
+    from .ui.properties import ContactForecastSceneSettings
 
     torch_install.activate(_packages_folder())     # a PyTorch installed by Install PyTorch
     status.refresh()
@@ -43,8 +46,9 @@ def register():
 def unregister():
     import bpy
 
-    from . import api, torch_install
-    from .classes import CLASSES
+    from . import api
+    from .environment import torch_install
+    from .ui.classes import CLASSES
 
     if sys.modules.get(API_MODULE) is api:
         del sys.modules[API_MODULE]

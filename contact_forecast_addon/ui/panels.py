@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import bpy
 
-from .. import status
-from ..properties import settings_of
+from ..environment import torch_status as status
+from .properties import settings_of
 
 
 class VIEW3D_PT_contact_forecast(bpy.types.Panel):
@@ -31,8 +31,15 @@ class VIEW3D_PT_contact_forecast(bpy.types.Panel):
             ok, text = api.describe_joint_map(armature, panel.joint_map_choice())
             layout.label(text=text, icon='CHECKMARK' if ok else 'ERROR')
             layout.operator("contact_forecast.export_joint_map")
-        layout.prop(panel, "contact_distance")
-        layout.prop(panel, "frames")
+        info = api.checkpoint_info(context)
+        row = layout.row()
+        row.prop(panel, "contact_distance")
+        if panel.contact_distance == 0 and info is not None:
+            row.label(text=f"{info['contact_distance']:g} m (the weights')")
+        row = layout.row()
+        row.prop(panel, "frames")
+        if panel.frames == 0 and info is not None:
+            row.label(text=f"all {info['future']}")
         layout.prop(panel, "contact_cleanup")
         layout.prop(panel, "include_collection")
         layout.prop(panel, "exclude_collection")
@@ -41,7 +48,6 @@ class VIEW3D_PT_contact_forecast(bpy.types.Panel):
         if panel.contact_preview:
             layout.prop(panel, "preview_joint")
 
-        info = api.checkpoint_info(context)
         box = layout.box()
         if info is None:
             box.label(text="Checkpoint: not loaded (see the add-on's preferences)")

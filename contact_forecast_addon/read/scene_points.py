@@ -1,0 +1,139 @@
+"""Scene points for the contact network: area-weighted samples on the evaluated triangles of visible
+mesh objects (modifiers applied, instances included) within a radius of the character's root,
+excluding the character's own meshes (bpy; the sampling math is in sampling.py).
+
+Objects are culled by their bounding boxes before any mesh data is read, so far-away geometry costs
+nothing; mesh data is read with `foreach_get` one object at a time, and instanced meshes are read once.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ForecastError
+from .surface_sampler import SphereSurfaceSampler
+
+
+@dataclass
+class SceneSample:
+    points: np.ndarray              # [N, 3] world space, Blender units
+    objects: list                   # names of the objects points came from
+    area: float                     # surface area inside the radius (square Blender units)
+    candidates: int                 # visible mesh objects or instances considered (before culling)
+    seconds: float = 0.0
+    excluded: list = field(default_factory=list)   # the character's own objects that were left out
+
+
+def character_objects(armature) -> set:
+    """The armature's own objects: meshes it deforms, its children (props parented to bones
+    included), objects constrained to it, and their children."""
+    import bpy
+
+    own = {armature}
+    for ob in bpy.data.objects:
+        if any(m.type == 'ARMATURE' and m.object == armature for m in getattr(ob, "modifiers", ())):
+            own.add(ob)
+        elif any(getattr(c, "target", None) == armature for c in ob.constraints):
+            own.add(ob)
+    for ob in list(own):
+        own.update(ob.children_recursive)
+    return own
+
+
+def _collection_objects(collection) -> set:
+    return set(collection.all_objects) if collection is not None else set()
+
+
+def _box_near(corners_local: np.ndarray, matrix: np.ndarray, center: np.ndarray, radius: float) -> bool:
+    pts = corners_local @ matrix[:3, :3].T + matrix[:3, 3]
+    lo, hi = pts.min(0), pts.max(0)
+    gap = np.maximum(lo - center, 0) + np.maximum(center - hi, 0)
+    return float(gap @ gap) <= radius * radius
+
+
+def _mesh_arrays(mesh, cache: dict | None):
+    """Vertices [V, 3] and triangles [F, 3] of an evaluated mesh; kept in `cache` (for instanced
+    meshes, read once however often they are instanced)."""
+    key = mesh.as_pointer()
+    if cache is not None and key in cache:
+        return cache[key]
+    co = np.empty(len(mesh.vertices) * 3, np.float32)
+    mesh.vertices.foreach_get("co", co)
+    tris = mesh.loop_triangles
+    idx = np.empty(len(tris) * 3, np.int32)
+    tris.foreach_get("vertices", idx)
+    arrays = (co.reshape(-1, 3), idx.reshape(-1, 3))
+    if cache is not None:
+        cache[key] = arrays
+    return arrays
+
+
+def sample_scene(context, armature, center, radius: float, count: int, seed: int = 0,
+                 include_collection=None, exclude_collection=None) -> SceneSample:
+    """`count` points within `radius` (Blender units) of `center` (world space).
+
+    include_collection: when given, only its objects are sampled (the character's own included, if put
+    there on purpose); exclude_collection: its objects are never sampled.
+    """
+    from ..blender_data import ownership
+
+    t0 = time.perf_counter()
+    depsgraph = context.evaluated_depsgraph_get()
+    view_layer = context.view_layer
+    own = character_objects(armature)
+    include = _collection_objects(include_collection) if include_collection is not None else None
+    exclude = _collection_objects(exclude_collection)
+    center = np.asarray(center, np.float64)
+    sampler = SphereSurfaceSampler(center, radius, count, np.random.default_rng(seed))
+    cache: dict = {}
+    used, excluded, candidates = set(), set(), 0
+    for inst in depsgraph.object_instances:
+        ob = inst.object
+        if ob.type != 'MESH':
+            continue
+        source = ob.original
+        owner = inst.parent.original if inst.is_instance and inst.parent is not None else source
+        # An instance is visible with its instancer (its source may sit in a hidden collection);
+        # show_self is off for an instancer that does not draw its own geometry.
+        if not inst.show_self or not owner.visible_get(view_layer=view_layer):
+            continue
+        if include is not None:
+            if source not in include and owner not in include:
+                continue
+        elif source in own or owner in own:
+            excluded.add(source.name)
+            continue
+        if source in exclude or owner in exclude:
+            continue
+        if ownership.is_forecast_part(source) or ownership.is_forecast_part(owner):
+            continue                    # a forecast's own preview is not scene
+        candidates += 1
+        matrix = np.array(inst.matrix_world, np.float64)
+        corners = np.array([tuple(c) for c in ob.bound_box], np.float64)
+        if not _box_near(corners, matrix, center, radius):
+            continue
+        mesh = ob.data
+        if mesh is None or len(mesh.polygons) == 0:
+            continue
+        co, tris = _mesh_arrays(mesh, cache if inst.is_instance else None)
+        if not len(tris):
+            continue
+        world = co @ matrix[:3, :3].T.astype(np.float32) + matrix[:3, 3].astype(np.float32)
+        del co
+        before = sampler.area
+        sampler.add_mesh(world, tris)
+        del world, tris
+        if sampler.area > before:
+            used.add(owner.name if inst.is_instance else source.name)
+    return SceneSample(points=sampler.points(), objects=sorted(used), area=sampler.area,
+                       candidates=candidates, seconds=time.perf_counter() - t0, excluded=sorted(excluded))
+
+
+def require_scene(sample: SceneSample, armature, scene) -> None:
+    """Nothing at all to sample (no visible mesh but the character's) is a bad input."""
+    if sample.candidates == 0:
+        raise ForecastError(
+            f"Scene {scene.name!r} has no visible mesh other than the character {armature.name!r}'s own: "
+            f"add a floor or the set around it (or choose an Include collection), so contacts can be forecast")

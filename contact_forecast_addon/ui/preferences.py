@@ -1,0 +1,67 @@
+"""Add-on preferences (Edit > Preferences > Add-ons > Contact Forecast): PyTorch, device, weights."""
+import bpy
+
+from .. import ADDON_PACKAGE
+from ..environment import torch_status as status
+
+
+def install_source_items(self, context):
+    """The ways to install PyTorch (enum items of the preferences and the Install PyTorch operator)."""
+    from ..environment import torch_install
+
+    return [(v.id, v.label, v.description) for v in torch_install.variants()]
+
+
+class ContactForecastPreferences(bpy.types.AddonPreferences):
+    # Extensions are addressed by their full module name, bl_ext.<repository>.contact_forecast.
+    bl_idname = ADDON_PACKAGE
+
+    device: bpy.props.EnumProperty(
+        name="Device", default='AUTO',
+        items=[('AUTO', "Auto", "CUDA, then Apple MPS, then the CPU"), ('CPU', "CPU", ""),
+               ('CUDA', "CUDA", "An NVIDIA GPU"), ('MPS', "MPS", "An Apple GPU")])
+    contact_weights: bpy.props.StringProperty(
+        name="Contact Weights", subtype='FILE_PATH',
+        description="A contact network checkpoint (.safetensors); empty: the weights shipped with the add-on")
+    motion_weights: bpy.props.StringProperty(
+        name="Motion Weights", subtype='FILE_PATH',
+        description="A motion network checkpoint (.safetensors); empty: the weights shipped with the add-on")
+    install_source: bpy.props.EnumProperty(name="Install From", items=install_source_items)
+    install_path: bpy.props.StringProperty(
+        name="Wheel or Folder", subtype='FILE_PATH',
+        description="A torch .whl file, or a folder holding torch and the wheels it needs")
+    install_status: bpy.props.StringProperty()
+
+    def draw(self, context):
+        from ..environment import torch_install
+
+        layout = self.layout
+        layout.label(text=f"Contact Forecast {status.addon_version()}")
+        layout.label(text=status.torch_status(),
+                     icon='CHECKMARK' if status.torch_available() else 'ERROR')
+        problem = status.torch_version_problem()
+        if problem:
+            layout.label(text=problem, icon='ERROR')
+
+        box = layout.box()
+        box.label(text="Install PyTorch (into the add-on's own folder, for this Python)")
+        box.prop(self, "install_source")
+        variant = {v.id: v for v in torch_install.variants()}.get(self.install_source)
+        if variant is not None:
+            box.label(text=variant.description)
+        if self.install_source == 'LOCAL':
+            box.prop(self, "install_path")
+        row = box.row()
+        online_blocked = variant is not None and variant.online and not bpy.app.online_access
+        row.enabled = not online_blocked
+        row.operator("contact_forecast.install_torch")
+        if online_blocked:
+            box.label(text="Online access is off (Preferences › System › Network): install from a local file",
+                      icon='INFO')
+        if self.install_status:
+            box.label(text=self.install_status)
+
+        box = layout.box()
+        box.prop(self, "device")
+        box.prop(self, "contact_weights")
+        box.prop(self, "motion_weights")

@@ -1,0 +1,55 @@
+"""Apply: the forecast baked into the user's own action at a chosen key step, then cleared."""
+from __future__ import annotations
+
+import numpy as np
+
+from ..blender_data import keying, ownership
+from ..errors import ForecastError
+from ..read.armature import armature_object
+
+
+def apply_forecast(armature, key_step: int = 1) -> int:
+    """Write the forecast into the user's own action (a key every `key_step` frames, and on the
+    last frame), then clear it. Returns how many keys were written. Creates the user's action when
+    the rig had none."""
+    import bpy
+
+    obj = armature_object(armature)
+    rec = ownership.record_of(obj)
+    if rec is None:
+        raise ForecastError(f"Armature {obj.name!r} shows no forecast: there is nothing to apply")
+    if key_step < 1:
+        raise ForecastError(f"The key step must be 1 or more frames (got {key_step})")
+    if rec.forecast_action is None:
+        raise ForecastError(f"The forecast action of {obj.name!r} was deleted: forecast again, then apply")
+    source = keying.existing_channelbag(obj, rec.forecast_action)
+    curves = {}
+    for entry in rec.channels:
+        path, _, index = entry.rpartition("|")
+        fc = keying.find_fcurve(source, path, int(index))
+        if fc is None:
+            continue
+        co = np.empty(2 * len(fc.keyframe_points))
+        fc.keyframe_points.foreach_get("co", co)
+        x, y = co[0::2], co[1::2]
+        pick = (x > rec.frame + 1e-6) & (x <= rec.end + 1e-6)
+        pick &= (np.abs((x - rec.frame) % key_step) < 1e-6) | (np.abs(x - rec.end) < 1e-6)
+        curves[(path, int(index))] = (x[pick], y[pick], fc.evaluate(rec.frame))
+    user = rec.user_action
+    ownership.clear(obj)
+    if user is None:
+        user = bpy.data.actions.new(f"{obj.name}Action")
+        keying.assign_action(obj, user)
+    bag = keying.channelbag(obj, user)
+    written = 0
+    for (path, index), (x, y, at_frame) in curves.items():
+        group = path.split('"')[1] if path.startswith("pose.bones[") else ""
+        fc = keying.ensure_fcurve(bag, path, index, group)
+        if len(fc.keyframe_points) == 0:
+            kp = fc.keyframe_points.insert(rec.frame, at_frame)
+            kp.interpolation = 'BEZIER'
+        else:
+            keying.cut_after(fc, rec.frame, until=rec.end)
+        keying.add_keys(fc, x, y)
+        written += len(x)
+    return written

@@ -1,0 +1,56 @@
+"""What a keyed forecast shows besides the rig: the contact-point empties and the contact-map preview,
+owned by the forecast (in a collection of its own)."""
+from __future__ import annotations
+
+import time
+
+from ...model.skeleton import SMPLX22
+from ..blender_data import ownership
+from ..errors import ForecastError
+from ..rig.frame_rate import resample_nearest
+from . import empties, preview
+
+
+def preview_joint_index(settings) -> int | None:
+    """The model joint the preview shows (None: the maximum over joints); a bad name is a bad input."""
+    if not settings.preview_joint:
+        return None
+    if settings.preview_joint not in SMPLX22.joints:
+        raise ForecastError(f"There is no joint {settings.preview_joint!r} to preview the contact map of: "
+                            f"choose one of {', '.join(SMPLX22.joints)}, or none for the largest over all joints")
+    return SMPLX22.index(settings.preview_joint)
+
+
+def show_contacts(context, prep, result, settings,
+                   model_fps: float, mpu: float, preview_joint: int | None) -> None:
+    """The contact empties and the contact-map preview of a keyed forecast, owned by it (in a
+    collection of its own). Anything failing here removes the whole forecast, then raises."""
+    obj = prep.obj
+    points = result.scene_points
+    contacts = resample_nearest(result.contact_points, model_fps, prep.scene_fps, prep.count)
+    make_empties = settings.contact_empties and bool((contacts[..., 3] > 0.5).any())
+    make_preview = settings.contact_preview and len(points) > 0 and result.contact_maps.shape[-1] == len(points)
+    if not (make_empties or make_preview):
+        return
+    try:
+        collection = ownership.forecast_collection(context, obj)
+        if make_empties:
+            t0 = time.perf_counter()
+            made = empties.create_contact_empties(obj, collection, result.frames, contacts,
+                                                          SMPLX22.joints, size=0.06 / mpu)
+            ownership.own(obj, *made)
+            result.contact_empties = [x.name for x in made if x.id_type == 'OBJECT']
+            prep.timings["contact_empties"] = time.perf_counter() - t0
+        if make_preview:
+            t0 = time.perf_counter()
+            values = preview.frame_values(result.contact_maps, preview_joint, model_fps,
+                                                  prep.scene_fps, prep.count)
+            label = "all joints" if preview_joint is None else SMPLX22.joints[preview_joint]
+            made = preview.create_contact_preview(obj, collection, points, result.frames, values,
+                                                          radius=0.02 / mpu, label=label)
+            ownership.own(obj, *made)
+            result.preview = made[0].name
+            prep.timings["preview"] = time.perf_counter() - t0
+    except BaseException:
+        ownership.clear(obj)                # leave no half-made forecast behind
+        raise

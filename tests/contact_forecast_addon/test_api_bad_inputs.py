@@ -1,0 +1,204 @@
+"""Every bad input gets a clear report from the Forecast operator and changes nothing."""
+from __future__ import annotations
+
+import math
+
+import blender_scenes as bs
+import numpy as np
+import pytest
+from blender_env import run_in_blender
+
+
+@pytest.fixture(scope="module")
+def weights(blender, tmp_path_factory):
+    """Small random checkpoints, chosen in the add-on's preferences."""
+    yield from bs.chosen_weights(blender, tmp_path_factory.mktemp("weights"), num_points=128)
+
+
+@pytest.fixture
+def shot(walk):
+    """The walking test character at frame 60 (conftest), with this module's random weights."""
+    return walk
+
+
+def state(bpy) -> dict:
+    """What a refused forecast must leave as it was."""
+    out = {"ids": {name: sorted(x.name for x in getattr(bpy.data, name))
+                   for name in ("actions", "objects", "meshes", "collections")}}
+    for obj in bpy.data.objects:
+        ad = obj.animation_data
+        out[obj.name] = (None if ad is None else (ad.action.name if ad.action else None),
+                         sorted(obj.keys()), tuple(obj.matrix_world.translation))
+    for action in bpy.data.actions:
+        out["action " + action.name] = (bs.fcurve_snapshot(bpy, action), action.use_fake_user)
+    out["frame"] = bpy.context.scene.frame_current
+    return out
+
+
+def refused(bpy, capsys=None, **props):
+    """Run the operator; return its result."""
+    return bpy.ops.contact_forecast.forecast(**props)
+
+
+def assert_refused(bpy, message, **props):
+    before = state(bpy)
+    with pytest.raises(RuntimeError, match=message):
+        # Operators called from Python raise RuntimeError carrying their error report.
+        bpy.ops.contact_forecast.forecast(**props)
+    assert state(bpy) == before
+
+
+def test_no_armature(blender, shot):
+    bpy = blender.bpy
+    bpy.context.view_layer.objects.active = None
+    assert_refused(bpy, "No armature chosen")
+
+
+def test_an_object_that_is_not_an_armature(blender, shot):
+    bpy = blender.bpy
+    assert_refused(bpy, "'Floor' is a mesh object, not an armature", armature="Floor")
+    assert_refused(bpy, "no object named 'Nobody'", armature="Nobody")
+
+
+def test_bones_that_match_no_joint_map(blender, blender_scene, weights):
+    bpy = blender.bpy
+    names = {j: f"Bone.{i:03d}" for i, j in enumerate(bs.SMPLX_NAMES)}
+    rig = bs.build_rig(bpy, names=names)
+    bs.add_floor(bpy)
+    bpy.context.scene.frame_set(30)
+    assert_refused(bpy, "match no joint map preset", armature=rig.name)
+
+
+def test_a_missing_bone_is_named(blender, blender_scene, weights):
+    bpy = blender.bpy
+    names = bs.mixamo_names()
+    names["left_foot"] = "mixamorig:LeftToes"
+    rig = bs.build_rig(bpy, names=names)
+    bs.key_walk(bpy, rig, names=names)
+    bs.add_floor(bpy)
+    bpy.context.scene.frame_set(30)
+    assert_refused(bpy, r"no bone for left_foot \('LeftToeBase'\)", armature=rig.name)
+
+
+def test_a_joint_map_file_that_is_broken(blender, shot, tmp_path):
+    path = tmp_path / "map.json"
+    path.write_text("{nope")
+    assert_refused(blender.bpy, "is not valid JSON", armature=shot.name, joint_map=str(path))
+
+
+def test_nan_bone_transforms(blender, shot):
+    bpy = blender.bpy
+    shot.pose.bones["left_wrist"].rotation_quaternion = (math.nan, 0.0, 0.0, 0.0)
+    shot.pose.bones["left_wrist"].keyframe_insert("rotation_quaternion", frame=50)
+    bpy.context.scene.frame_set(60)
+    assert_refused(bpy, r"bones 'left_wrist'.* NaN or infinite transforms at frame", armature=shot.name)
+
+
+def test_a_zero_scale_armature(blender, shot):
+    shot.scale = (0.0, 0.0, 0.0)
+    assert_refused(blender.bpy, "zero scale", armature=shot.name)
+
+
+def test_nothing_in_the_scene(blender, blender_scene, weights):
+    bpy = blender.bpy
+    bpy.context.scene.render.fps = 30
+    rig = bs.build_rig(bpy)
+    bs.key_walk(bpy, rig)
+    body = bs.add_box(bpy, "Body", (0, 0, 1), (0.4, 0.3, 1.6))     # the character's own mesh only
+    body.modifiers.new("Armature", 'ARMATURE').object = rig
+    bpy.context.scene.frame_set(60)
+    assert_refused(bpy, "has no visible mesh other than the character 'Hero'", armature=rig.name)
+
+
+def test_no_past_to_forecast_from(blender, shot):
+    bpy = blender.bpy
+    bpy.context.scene.frame_set(1)
+    assert_refused(bpy, "no past motion to forecast from", armature=shot.name)
+
+
+def test_edit_mode(blender, shot):
+    bpy = blender.bpy
+    bpy.context.view_layer.objects.active = shot
+    bpy.ops.object.mode_set(mode='EDIT')
+    try:
+        with pytest.raises(RuntimeError, match="is in Edit Mode"):
+            bpy.ops.contact_forecast.forecast(armature=shot.name)
+    finally:
+        bpy.ops.object.mode_set(mode='OBJECT')
+
+
+def test_constrained_bones(blender, shot):
+    con = shot.pose.bones["left_elbow"].constraints.new('COPY_ROTATION')
+    con.target = shot
+    assert_refused(blender.bpy, "'left_elbow' .* Copy Rotation constraint", armature=shot.name)
+
+
+def test_bones_set_by_drivers(blender, shot):
+    fc = shot.driver_add('pose.bones["left_knee"].rotation_quaternion', 1)
+    fc.driver.expression = "0.2"
+    assert_refused(blender.bpy, r'pose.bones\["left_knee"\].rotation_quaternion\[1\] is set by a driver',
+                   armature=shot.name)
+
+
+def test_a_joint_map_file_not_chosen(blender, shot):
+    blender.bpy.context.scene.contact_forecast.joint_map = 'FILE'
+    assert_refused(blender.bpy, "Choose the joint map file", armature=shot.name)
+
+
+def test_corrupt_and_missing_weights(blender, shot, tmp_path):
+    bpy = blender.bpy
+    bad = tmp_path / "motion.safetensors"
+    bad.write_bytes(b"\x10\x00\x00\x00\x00\x00\x00\x00garbage!")
+    assert_refused(bpy, "The forecast weights cannot be used: checkpoint .*motion.safetensors",
+                   armature=shot.name, motion_weights=str(bad))
+    assert_refused(bpy, "no such file", armature=shot.name, motion_weights=str(tmp_path / "none.safetensors"))
+    pickle = tmp_path / "old.pt"
+    pickle.write_bytes(b"PK\x03\x04 a torch.save file")
+    assert_refused(bpy, "pickle or torch.save file", armature=shot.name, motion_weights=str(pickle))
+
+
+def test_nothing_to_clear_or_apply(blender, shot):
+    bpy = blender.bpy
+    with pytest.raises(RuntimeError, match="shows no forecast: there is nothing to clear"):
+        bpy.ops.contact_forecast.clear(armature=shot.name)
+    with pytest.raises(RuntimeError, match="shows no forecast: there is nothing to apply"):
+        bpy.ops.contact_forecast.apply(armature=shot.name)
+
+
+def test_with_no_weights_files_chosen_the_shipped_weights_forecast(blender, shot):
+    bpy = blender.bpy
+    prefs = bpy.context.preferences.addons[blender.module].preferences
+    saved = prefs.contact_weights, prefs.motion_weights
+    prefs.contact_weights = prefs.motion_weights = ""
+    api = blender.submodule("contact_forecast_addon.api")
+    try:
+        info = api.checkpoint_info(bpy.context)
+        assert info["num_points"] == 2048 and info["past"] == 30 and info["future"] == 60
+        result = api.forecast(bpy.context, shot)
+        assert result.contact_maps.shape == (60, 22, 2048) and np.isfinite(result.joints).all()
+        api.clear(bpy.context, shot)
+    finally:
+        prefs.contact_weights, prefs.motion_weights = saved
+
+
+def test_without_torch_the_addon_registers_and_says_what_to_do(extension_zip):
+    result = run_in_blender(f"""
+import sys
+sys.modules["torch"] = None          # this Blender's Python has no PyTorch
+bpy.ops.extensions.package_install_files(filepath={str(extension_zip)!r}, repo="user_default",
+                                         enable_on_install=True)
+module = "bl_ext.user_default.contact_forecast"
+result["enabled"] = module in bpy.context.preferences.addons
+result["panel"] = bpy.types.VIEW3D_PT_contact_forecast.is_registered
+import importlib
+status = importlib.import_module(module + ".contact_forecast_addon.environment.torch_status")
+result["status"] = status.torch_status()
+try:
+    bpy.ops.contact_forecast.forecast()
+except RuntimeError as e:
+    result["error"] = str(e)
+""")
+    assert result["enabled"] and result["panel"]
+    assert result["status"].startswith("PyTorch: not found")
+    assert "PyTorch is not installed in Blender's Python" in result["error"]
+    assert "Install PyTorch" in result["error"]
