@@ -1,29 +1,35 @@
-"""The demo scene in the real bpy module: the room is built from the world's boxes, and the walk
-keyed on the skinned rig reproduces the world's joints."""
+"""The demo scene (contact_forecast_addon/dev/demo_scene.py) in the real bpy module, keyed through the
+installed extension's API: the room is built from the world's boxes, and the walk keyed on the
+skinned rig reproduces the world's joints."""
+import importlib
+
 import numpy as np
 import pytest
+
+from contact_forecast_addon.dev import demo_scene
+from model.world.demo_world import demo_world
 
 
 @pytest.fixture
 def built(blender, blender_scene):
-    demo = blender.submodule("contact_forecast_addon.demo")
-    world = blender.submodule("model.data.demo").demo_world(0)
-    return demo, world, demo.build_demo(blender.bpy, world)
+    api = importlib.import_module("contact_forecast")        # the installed extension's API
+    world = demo_world(0)
+    return world, demo_scene.build_demo(blender.bpy, api, world)
 
 
 def test_the_keyed_walk_reproduces_the_world_joints(blender, built):
-    demo, world, made = built
+    world, made = built
     bpy = blender.bpy
     f = world.forecast_frame
     frames = [2, 2 + f // 2, 2 + f]                     # model frame k is scene frame k + 2
-    heads = demo.evaluated_heads(bpy, made["rig"], frames)
+    heads = demo_scene.evaluated_heads(bpy, made["rig"], frames)
     truth = world.joints[[0, f // 2, f]]
     assert np.abs(heads - truth).max() < 0.01
     assert bpy.context.scene.frame_current == 2 + f
 
 
 def test_the_room_has_every_box_and_the_character_is_skinned(blender, built):
-    _, world, made = built
+    world, made = built
     bpy = blender.bpy
     faces = sum(len(o.data.polygons) for k, o in made.items() if k in set(world.kinds))
     assert faces == 6 * len(world.boxes)
