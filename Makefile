@@ -50,13 +50,13 @@ bench-model: $(STAMP)
 # and fails when the forecast breaks the demo's promises (see demo_out/demo_report.json).
 demo: $(STAMP)
 	zip=$$($(PY) tests/build_extension.py --output-dir dist) && \
-	$(PY) contact_forecast_addon/run.py demo --extension "$$zip" --out demo_out
+	$(PY) -m contact_forecast_addon.dev.run demo --extension "$$zip" --out demo_out
 
 # The speed of the whole path in Blender: a ~1M-triangle scene, warm and cold forecasts step by
 # step, bulk keying against per-key keyframe_insert (bench_out/bench.json).
 bench: $(STAMP)
 	zip=$$($(PY) tests/build_extension.py --output-dir dist) && \
-	$(PY) contact_forecast_addon/run.py bench --extension "$$zip" --out bench_out
+	$(PY) -m contact_forecast_addon.dev.run bench --extension "$$zip" --out bench_out
 
 # The versioned zip users install with Install from Disk: dist/<id>-<version>.zip, built and validated
 # by Blender's extension CLI from the bpy wheel.
