@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from .contact import contact_maps, contact_points, contact_threshold
+from .contact import ContactSpec, contact_maps, contact_points
 from .forecaster import Forecast
 from .skeleton import Skeleton
 
@@ -19,9 +19,8 @@ class Baseline:
     name = "baseline"
 
     def __init__(self, skeleton: Skeleton, future: int = 60, fps: float = 30.0,
-                 sigma: float = 0.2, contact_distance: float = 0.3):
-        self.skeleton, self.future, self.fps = skeleton, future, fps
-        self.sigma, self.eps = sigma, contact_threshold(contact_distance, sigma)
+                 contact: ContactSpec = ContactSpec()):
+        self.skeleton, self.future, self.fps, self.contact = skeleton, future, fps, contact
 
     def predict_joints(self, past: np.ndarray) -> np.ndarray:
         """past [B, P, J, 3] → future [B, T, J, 3]."""
@@ -39,8 +38,8 @@ class Baseline:
         if pts.shape[1] == 0:
             b, t, j, _ = fut.shape
             return Forecast(fut, np.zeros((b, t, j, 0), np.float32), np.zeros((b, t, j, 4), np.float32))
-        maps = contact_maps(torch.from_numpy(fut), pts, self.sigma)
-        return Forecast(fut, maps.numpy(), contact_points(maps, pts, self.eps).numpy())
+        maps = contact_maps(torch.from_numpy(fut), pts, self.contact.sigma)
+        return Forecast(fut, maps.numpy(), contact_points(maps, pts, self.contact.eps).numpy())
 
 
 class ZeroVelocity(Baseline):

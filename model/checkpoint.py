@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .contact import ContactSpec
+
 FORMAT_VERSION = 1
 # The weights that ship with the extension (made by `make train`).
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
@@ -40,12 +42,18 @@ class CheckpointMeta:
     fps: float = 30.0
     past: int = 30
     future: int = 60
-    sigma: float = 0.2
-    radius: float = 2.5
+    # The model's ContactSpec, one key each in the file (as written since format version 1).
+    sigma: float = ContactSpec.sigma
+    radius: float = ContactSpec.radius
     num_points: int = 5000
-    contact_distance: float = 0.3
+    contact_distance: float = ContactSpec.contact_distance
     format_version: int = FORMAT_VERSION
     extra: dict = field(default_factory=dict)   # training provenance: data, epochs, command
+
+    @property
+    def contact(self) -> ContactSpec:
+        """The contact constants the network was trained with."""
+        return ContactSpec(sigma=self.sigma, radius=self.radius, contact_distance=self.contact_distance)
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)

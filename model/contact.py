@@ -1,13 +1,19 @@
-"""Contact maps and contact points (paper eq. 1-2, §3.3; METHOD.md §2.1, §4.1).
+"""Contact maps and contact points (paper eq. 1-2, §3.3; docs/method.md, "Contact maps").
 
 c[t, j, n] = exp(-|x_tj - S_n|^2 / (2 sigma^2)). A joint is in contact at a frame when its largest
 contact value exceeds eps; eps is given as a distance d (0.3 m -> exp(-d^2 / 2 sigma^2) = 0.3247).
+
+The method's three contact constants live in `ContactSpec` and nowhere else. torch is imported by the
+functions that compute, so that checkpoint headers (which record a ContactSpec) are read without it.
 """
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import torch
+if TYPE_CHECKING:
+    import torch
 
 # exp(-80) is still a normal float; below that, contact values are zero for every purpose, and
 # exp of arguments that underflow into denormals is ~15x slower on CPU (DESIGN.md, performance).
@@ -19,6 +25,20 @@ def contact_threshold(distance: float, sigma: float) -> float:
     return math.exp(-0.5 * distance * distance / (sigma * sigma))
 
 
+@dataclass(frozen=True)
+class ContactSpec:
+    """The contact constants of one trained model: fixed at training time, recorded in its
+    checkpoints (`CheckpointMeta.sigma`, `.radius`, `.contact_distance`), read back from them at run time."""
+    sigma: float = 0.2                # contact map width (m), eq. 1
+    radius: float = 2.5               # the scene is cropped to this distance of the last observed root (m)
+    contact_distance: float = 0.3     # a joint this close to a scene point is in contact (m)
+
+    @property
+    def eps(self) -> float:
+        """The contact value a map must exceed for a contact flag (0.3247 for the defaults)."""
+        return contact_threshold(self.contact_distance, self.sigma)
+
+
 def contact_maps(joints: torch.Tensor, points: torch.Tensor, sigma: float,
                  chunk_frames: int = 16) -> torch.Tensor:
     """Gaussian contact maps.
@@ -26,6 +46,8 @@ def contact_maps(joints: torch.Tensor, points: torch.Tensor, sigma: float,
     joints: [B, F, J, 3]; points: [B, N, 3] (same frame and units). Returns [B, F, J, N].
     Computed frame-chunk by frame-chunk so the temporary distance tensor stays small.
     """
+    import torch
+
     b, f, j, _ = joints.shape
     out = joints.new_empty(b, f, j, points.shape[1])
     scale = -0.5 / (sigma * sigma)
@@ -43,6 +65,8 @@ def contact_points(maps: torch.Tensor, points: torch.Tensor, eps: float) -> torc
     maps: [B, F, J, N]; points: [B, N, 3]. Returns [B, F, J, 4] = [q_x, q_y, q_z, flag], with
     q = 0 where the largest value does not exceed eps (METHOD.md §4.1).
     """
+    import torch
+
     value, idx = maps.max(dim=-1)                                  # [B, F, J]
     b = torch.arange(maps.shape[0], device=maps.device)[:, None, None]
     q = points[b, idx]                                             # [B, F, J, 3]
@@ -57,6 +81,8 @@ def nearest_contact_points(joints: torch.Tensor, points: torch.Tensor, distance:
     joints: [B, F, J, 3]; points: [B, N, 3]. Returns [B, F, J, 4]; the same as `contact_points`
     on exact maps with eps = contact_threshold(distance, sigma), without building the maps.
     """
+    import torch
+
     b, f, j, _ = joints.shape
     out = joints.new_empty(b, f, j, 4)
     bi = torch.arange(b, device=joints.device)[:, None]

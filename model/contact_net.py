@@ -70,7 +70,6 @@ class ContactNetConfig:
     sa_blocks: tuple[SASpec, ...] = LITE_SA_BLOCKS
     fp_blocks: tuple[FPSpec, ...] = LITE_FP_BLOCKS
     head_hidden: int = 128
-    sigma: float = 0.2                   # contact map width (m), eq. 1
 
     def __post_init__(self):
         self.sa_blocks = _as_tuples(self.sa_blocks)
@@ -95,6 +94,9 @@ class ContactNetConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "ContactNetConfig":
+        # Checkpoints written before ContactSpec also kept sigma here; the checkpoint's own
+        # `sigma` (CheckpointMeta) is the one the forecaster reads, so this copy is dropped.
+        d = {k: v for k, v in d.items() if k != "sigma"}
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(d) - known)
         if unknown:

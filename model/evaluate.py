@@ -23,7 +23,7 @@ import torch
 
 from .baselines import ConstantVelocity, DampedConstantVelocity, ZeroVelocity
 from .checkpoint import WEIGHTS_DIR
-from .contact import contact_maps, nearest_contact_points
+from .contact import ContactSpec, contact_maps, nearest_contact_points
 from .forecaster import Forecaster
 from .metrics import at_horizons, path_error, pose_error
 
@@ -106,12 +106,11 @@ def _f1(acc: dict) -> dict:
 
 
 def evaluate(dataset, methods: dict, skeleton, batch_size: int = 8, tags: tuple[str, ...] = (),
-             sigma: float = 0.2, contact_distance: float = 0.3, past: int = 30, fps: float = 30.0,
+             contact: ContactSpec = ContactSpec(), past: int = 30, fps: float = 30.0,
              eps: float | None = None, progress: bool = True) -> dict:
     """Run every method over the dataset. methods: name -> callable(past [B,P,J,3], points [B,N,3],
     gt_contacts [B,T,J,4]) -> Forecast (batched). Returns the nested results dictionary."""
-    from .contact import contact_threshold
-    eps = contact_threshold(contact_distance, sigma) if eps is None else eps
+    eps = contact.eps if eps is None else eps
     root = skeleton.root
     path, pose = defaultdict(list), defaultdict(list)
     window_tags, plaus = [], defaultdict(list)
@@ -129,10 +128,10 @@ def evaluate(dataset, methods: dict, skeleton, batch_size: int = 8, tags: tuple[
         joints, points = batch["joints"].astype(np.float32), batch["points"].astype(np.float32)
         past_j, fut = joints[:, :past], joints[:, past:]
         tj, tp = torch.from_numpy(fut), torch.from_numpy(points)
-        gt_cont = nearest_contact_points(tj, tp, contact_distance).numpy()
+        gt_cont = nearest_contact_points(tj, tp, contact.contact_distance).numpy()
         if "behaviour" in batch:
             window_tags += [int(np.bincount(row).argmax()) for row in batch["behaviour"][:, past:]]
-        true_maps = contact_maps(tj, tp, sigma).numpy() if "contact_points" in batch else None
+        true_maps = contact_maps(tj, tp, contact.sigma).numpy() if "contact_points" in batch else None
         for name, fn in methods.items():
             out = fn(past_j, points, gt_cont)
             path[name].append(path_error(out.joints, fut, root))
@@ -279,7 +278,7 @@ def main(argv=None) -> None:
     model = Forecaster.from_files(w / "contact_lite.safetensors", w / "motion_lite.safetensors",
                                   device="cpu", seed=a.seed)
     ds = WindowDataset(load_synthetic(a.data, a.split), num_points=a.num_points or model.meta.num_points,
-                       stride=a.stride, train=False, seed=a.seed)
+                       radius=model.meta.radius, stride=a.stride, train=False, seed=a.seed)
     if a.max_windows:
         ds = torch.utils.data.Subset(ds, range(min(a.max_windows, len(ds))))
     sk = model.skeleton
@@ -291,11 +290,12 @@ def main(argv=None) -> None:
     if nocontact.exists():
         ablation = Forecaster.from_files(None, nocontact, device="cpu", seed=a.seed)
         methods["model_without_contacts"] = lambda p, s, g: ablation.forecast_batch(p, s)
-    for b in (ZeroVelocity(sk), ConstantVelocity(sk), DampedConstantVelocity(sk)):
+    for b in (ZeroVelocity(sk, contact=model.meta.contact), ConstantVelocity(sk, contact=model.meta.contact),
+              DampedConstantVelocity(sk, contact=model.meta.contact)):
         methods[b.name] = lambda p, s, g, b=b: b.forecast_batch(p, s)
     tags = getattr(ds, "dataset", ds).behaviour_names or ()
     res = evaluate(ds, methods, sk, batch_size=a.batch_size, tags=tuple(tags),
-                   sigma=model.meta.sigma, contact_distance=model.meta.contact_distance,
+                   contact=model.meta.contact,
                    progress=not a.no_progress)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -21,7 +21,7 @@ from .checkpoint import (
     load_state,
     read_checkpoint,
 )
-from .contact import contact_maps, contact_points, contact_threshold
+from .contact import contact_maps, contact_points
 from .contact_net import ContactNet, ContactNetConfig
 from .motion_net import MotionNet, MotionNetConfig
 from .skeleton import Skeleton, from_model_pose, get_skeleton, to_model_pose
@@ -96,7 +96,7 @@ class Forecaster:
         self.motion_net = motion_net.to(self.device).eval()
         if motion_net.config.use_contact and contact_net is None:
             raise ValueError("the motion network needs contacts, but no contact network was given")
-        self.eps = contact_threshold(meta.contact_distance, meta.sigma)
+        self.eps = meta.contact.eps
 
     @classmethod
     def from_files(cls, contact_path=None, motion_path=None, device: str = "auto",

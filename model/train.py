@@ -15,14 +15,15 @@ import csv
 import math
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch.utils.data import DataLoader, DistributedSampler
 
-from .checkpoint import CheckpointMeta, load_state, read_checkpoint, save_checkpoint
-from .contact import contact_maps
+from .checkpoint import CheckpointMeta, load_state, read_checkpoint, read_meta, save_checkpoint
+from .contact import ContactSpec, contact_maps
 from .contact_net import ContactNet, ContactNetConfig, contact_loss
 from .data.motion_windows import MotionWindows, file_digest
 from .data.sequence_io import load_synthetic
@@ -76,7 +77,16 @@ def build(args, skeleton):
     return MotionNet(cfg), cfg
 
 
-def stage_loss(net, batch, args, cfg, skeleton, sigma=0.2) -> dict:
+def run_contact_spec(args) -> ContactSpec:
+    """The contact constants of this run: those of the stage-1 network it builds on (--contact-weights,
+    or --init when fine-tuning stage 1), so that its maps and contact points match that network's;
+    the defaults otherwise."""
+    base = args.contact_weights if args.stage == "motion" and args.contacts == "mix" else None
+    base = base or (args.init if args.stage == "contact" else None)
+    return read_meta(base).contact if base else ContactSpec()
+
+
+def stage_loss(net, batch, args, cfg, skeleton, contact: ContactSpec) -> dict:
     """One batch's losses. joints [B, P+T, J, 3], centred on the last past root; stage 1 also reads
     points [B, N, 3], stage 2 contacts [B, T, J, 4] (the items of MotionWindows)."""
     joints, p = batch["joints"], cfg.past
@@ -84,7 +94,7 @@ def stage_loss(net, batch, args, cfg, skeleton, sigma=0.2) -> dict:
     if args.stage == "contact":
         points = batch["points"]
         with torch.autocast(joints.device.type, enabled=False):
-            target = contact_maps(joints, points, sigma)                 # [B, P+T, J, N]
+            target = contact_maps(joints, points, contact.sigma)                 # [B, P+T, J, N]
         pred = net(pose, points, target[:, :p])
         return {"loss": contact_loss(pred.float(), target, args.peak_weight)}
     # The contact points come with the items (MotionWindows): the true ones, or with --contacts mix
@@ -104,9 +114,9 @@ def recipe(args) -> dict:
     return {k: getattr(args, k) for k in RECIPE}
 
 
-def checkpoint_meta(args, cfg, skeleton, epoch, steps) -> CheckpointMeta:
+def checkpoint_meta(args, cfg, skeleton, epoch, steps, contact: ContactSpec) -> CheckpointMeta:
     return CheckpointMeta(stage=args.stage, config=cfg.to_dict(), skeleton=skeleton.name,
-                          past=cfg.past, future=cfg.future, num_points=args.num_points,
+                          past=cfg.past, future=cfg.future, num_points=args.num_points, **asdict(contact),
                           extra={"epoch": epoch, "steps": steps, "config_name": args.config,
                                  "data": Path(args.data).name, "command": " ".join(sys.argv),
                                  "recipe": recipe(args)})
@@ -123,6 +133,7 @@ def main(argv=None) -> None:
     if d.main:
         out.mkdir(parents=True, exist_ok=True)
 
+    contact = run_contact_spec(args)
     stage1, stage1_id = None, ""
     if args.stage == "motion" and args.contacts == "mix" and not args.no_contact:
         if not args.contact_weights:
@@ -131,14 +142,14 @@ def main(argv=None) -> None:
         stage1 = ContactNet(ContactNetConfig.from_dict(c_meta.config))
         load_state(stage1, tensors, args.contact_weights)
         stage1_id = file_digest(args.contact_weights)
-    windows = WindowDataset(load_synthetic(args.data, "train"), num_points=args.num_points,
+    windows = WindowDataset(load_synthetic(args.data, "train"), num_points=args.num_points, radius=contact.radius,
                             stride=args.stride, train=args.stage == "contact", seed=args.seed)
     if args.stage == "contact":
         dataset = windows
     else:
         # Stage 2's items carry their contact points, found once (cached in the run folder).
         dataset = MotionWindows(windows, use_contact=not args.no_contact, stage1=stage1, stage1_id=stage1_id,
-                                mix=args.mix_fraction if stage1 is not None else 0.0, seed=args.seed,
+                                mix=args.mix_fraction if stage1 is not None else 0.0, contact=contact, seed=args.seed,
                                 cache=out / "motion_windows.pt" if d.main and not args.no_contact else None,
                                 device=d.device, log=(lambda m: print(m, flush=True)) if d.main else (lambda *_: None))
     skeleton = dataset.skeleton
@@ -194,7 +205,7 @@ def main(argv=None) -> None:
     def save(epoch: int, batch: int) -> None:
         """Weights and optimiser state after `batch` batches of `epoch` (what --resume reads)."""
         if d.main:
-            meta = checkpoint_meta(args, cfg, skeleton, epoch, steps)
+            meta = checkpoint_meta(args, cfg, skeleton, epoch, steps, contact)
             save_checkpoint(out / f"{name}.safetensors", net.state_dict(), meta)
             torch.save({"optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
                         "epoch": epoch, "batch": batch, "steps": steps}, state_path)
@@ -233,7 +244,7 @@ def main(argv=None) -> None:
             batch = {k: v.to(d.device, non_blocking=True) for k, v in batch.items()
                      if isinstance(v, torch.Tensor)}
             with torch.autocast(d.device.type, dtype=torch.float16, enabled=amp):
-                losses = stage_loss(model, batch, args, cfg, skeleton)
+                losses = stage_loss(model, batch, args, cfg, skeleton, contact)
             opt.zero_grad(set_to_none=True)
             scaler.scale(losses["loss"]).backward()
             scaler.step(opt)

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..contact import contact_maps, contact_points, contact_threshold, nearest_contact_points
+from ..contact import ContactSpec, contact_maps, contact_points, nearest_contact_points
 from .windows import WindowDataset, random_turn
 from ..skeleton import to_model_pose
 
@@ -40,12 +40,13 @@ def file_digest(path) -> str:
 
 class MotionWindows(torch.utils.data.Dataset):
     def __init__(self, windows: WindowDataset, use_contact: bool = True, stage1: torch.nn.Module | None = None,
-                 stage1_id: str = "", mix: float = 0.0, distance: float = 0.3, sigma: float = 0.2,
+                 stage1_id: str = "", mix: float = 0.0, contact: ContactSpec = ContactSpec(),
                  translation: float = 0.5, seed: int = 0, batch_size: int = 32, cache: Path | None = None,
                  device: torch.device | str = "cpu", log=print):
         """windows: an unaugmented (train=False) WindowDataset, whose point samples fix the contact
         points. stage1: the contact network for the mix (None: true contact points only); stage1_id
-        names its weights in the cache key. mix: the fraction of items given stage 1's points.
+        names its weights in the cache key. mix: the fraction of items given stage 1's points. contact: the
+        constants the contact points are found with (stage 1's, when there is one).
         cache: a file to read the contact points from when it was built from the same windows and
         weights, and to write them to otherwise."""
         if windows.train:
@@ -60,7 +61,8 @@ class MotionWindows(torch.utils.data.Dataset):
         if not use_contact:
             return
         key = {"version": _CACHE_VERSION, "items": windows.items.tolist(), "num_points": windows.num_points,
-               "radius": windows.radius, "seed": windows.seed, "distance": distance, "sigma": sigma,
+               "radius": windows.radius, "seed": windows.seed, "distance": contact.contact_distance,
+               "sigma": contact.sigma,
                "stage1": stage1_id if stage1 is not None else ""}
         if cache is not None and Path(cache).exists():
             saved = torch.load(cache, map_location="cpu", weights_only=False)
@@ -68,7 +70,7 @@ class MotionWindows(torch.utils.data.Dataset):
                 self.true_contacts, self.stage1_contacts = saved["true"], saved["stage1"]
                 log(f"contact points of {len(windows)} windows read from {cache}")
                 return
-        self.true_contacts, self.stage1_contacts = self._compute(stage1, distance, sigma, batch_size,
+        self.true_contacts, self.stage1_contacts = self._compute(stage1, contact, batch_size,
                                                                  torch.device(device), log)
         if cache is not None:
             tmp = Path(f"{cache}.{os.getpid()}.tmp")
@@ -76,24 +78,23 @@ class MotionWindows(torch.utils.data.Dataset):
             os.replace(tmp, cache)
 
     @torch.no_grad()
-    def _compute(self, stage1, distance, sigma, batch_size, device, log):
+    def _compute(self, stage1, contact: ContactSpec, batch_size, device, log):
         w, p = self.windows, self.past
         n = len(w)
         shape = (n, self.future, self.skeleton.num_joints, 4)
         true = torch.empty(shape, dtype=torch.float16)
         pred = torch.empty(shape, dtype=torch.float16) if stage1 is not None else None
-        eps = contact_threshold(distance, sigma)
         if stage1 is not None:
             stage1 = stage1.to(device).eval()
         for s in range(0, n, batch_size):
             items = [w[k] for k in range(s, min(s + batch_size, n))]
             joints = torch.stack([it["joints"] for it in items]).to(device)
             points = torch.stack([it["points"] for it in items]).to(device)
-            true[s:s + len(items)] = nearest_contact_points(joints[:, p:], points, distance).half().cpu()
+            true[s:s + len(items)] = nearest_contact_points(joints[:, p:], points, contact.contact_distance).half().cpu()
             if stage1 is not None:
                 maps = stage1(to_model_pose(joints[:, :p], self.skeleton.root), points,
-                              contact_maps(joints[:, :p], points, sigma), future_only=True)
-                pred[s:s + len(items)] = contact_points(maps.float(), points, eps).half().cpu()
+                              contact_maps(joints[:, :p], points, contact.sigma), future_only=True)
+                pred[s:s + len(items)] = contact_points(maps.float(), points, contact.eps).half().cpu()
             if (s // batch_size) % 100 == 99:
                 log(f"contact points: {s + len(items)}/{n} windows")
         return true, pred

@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from ..contact import ContactSpec
 from ..skeleton import get_skeleton
 from ..world.kinematics import rot_z
 from .sequence_io import MotionSequence
@@ -38,7 +39,7 @@ def random_turn(rng: np.random.Generator, translation: float) -> tuple[float, np
 
 class WindowDataset(torch.utils.data.Dataset):
     def __init__(self, sequences: list[MotionSequence], past: int = 30, future: int = 60, stride: int = 5,
-                 radius: float = 2.5, num_points: int = 5000, train: bool = False, translation: float = 0.5,
+                 radius: float = ContactSpec.radius, num_points: int = 5000, train: bool = False, translation: float = 0.5,
                  seed: int = 0, fps: float = 30.0):
         if not sequences:
             raise ValueError("WindowDataset needs at least one sequence")

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..contact import ContactSpec
 from ..data.sequence_io import MotionSequence, save_sequence
 from .character import sample_body
 from .locomotion import sample_gait
@@ -46,7 +47,7 @@ class SyntheticConfig:
     test_every: int = 10          # every 10th scene is held out
     min_seconds: float = 10.0
     max_seconds: float = 20.0
-    radius: float = 2.5           # the scene is kept within this distance of the pelvis path (m)
+    radius: float = ContactSpec.radius    # the scene is kept within this distance of the pelvis path (m)
 
 
 def split_of(scene_index: int, config: SyntheticConfig) -> str:

@@ -1,10 +1,13 @@
 import os
 import pickle
+from dataclasses import asdict
 
 import pytest
 import torch
 
-from model.checkpoint import CheckpointError, CheckpointMeta, read_checkpoint, save_checkpoint
+from model.checkpoint import CheckpointError, CheckpointMeta, read_checkpoint, read_meta, save_checkpoint
+from model.contact import ContactSpec
+from model.contact_net import ContactNetConfig
 from model.forecaster import load_network
 from model.motion_net import MotionNet, MotionNetConfig
 
@@ -115,7 +118,6 @@ def test_a_newer_format_version_asks_for_an_update(tmp_path):
 
 
 def test_read_meta_gives_the_metadata_from_the_header_alone(tmp_path):
-    from model.checkpoint import read_meta
     p = tmp_path / "m.safetensors"
     _save(p)
     meta = read_meta(p)
@@ -133,3 +135,19 @@ def test_the_checkpoint_module_imports_without_torch():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          cwd=str(__import__('pathlib').Path(__file__).resolve().parents[2]))
     assert out.returncode == 0, out.stderr
+
+
+def test_the_contact_spec_travels_in_the_checkpoint(tmp_path):
+    spec = ContactSpec(sigma=0.15, radius=2.0, contact_distance=0.25)
+    p = tmp_path / "m.safetensors"
+    cfg = MotionNetConfig()
+    save_checkpoint(p, MotionNet(cfg).state_dict(),
+                    CheckpointMeta(stage="motion", config=cfg.to_dict(), skeleton="smplx22", **asdict(spec)))
+    assert read_meta(p).contact == spec
+    assert CheckpointMeta(stage="motion", config={}, skeleton="smplx22").contact == ContactSpec()
+
+
+def test_a_contact_config_that_still_carries_sigma_loads():
+    # Checkpoints written before ContactSpec (the shipped ones among them) keep sigma in the config too.
+    config = ContactNetConfig.lite().to_dict() | {"sigma": 0.2}
+    assert ContactNetConfig.from_dict(config) == ContactNetConfig.lite()

@@ -5,7 +5,7 @@ import sys
 
 import torch
 
-from model.contact import contact_maps, contact_points, contact_threshold, nearest_contact_points
+from model.contact import ContactSpec, contact_maps, contact_points, contact_threshold, nearest_contact_points
 
 
 def test_threshold_for_30_cm_is_the_papers_epsilon():
@@ -60,3 +60,9 @@ def test_contact_maps_for_20000_points_90_frames_batch_8_stay_under_2_gb():
     res = json.loads(out.stdout.strip().splitlines()[-1])
     assert res["numel"] == 8 * 90 * 22 * 20000
     assert res["peak_mb"] < 2048, res
+
+
+def test_the_contact_spec_defaults_are_the_papers_and_give_its_epsilon():
+    spec = ContactSpec()
+    assert (spec.sigma, spec.radius, spec.contact_distance) == (0.2, 2.5, 0.3)
+    assert spec.eps == contact_threshold(0.3, 0.2)

@@ -4,8 +4,8 @@ import json
 import numpy as np
 import pytest
 import torch
-from blender_scenes import write_checkpoints
 
+from blender_scenes import write_checkpoints
 from model import evaluate
 from model.checkpoint import CheckpointMeta, save_checkpoint
 from model.motion_net import MotionNet, MotionNetConfig

@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from model.contact import contact_maps, contact_points, contact_threshold, nearest_contact_points
+from model.contact import ContactSpec, contact_maps, contact_points, contact_threshold, nearest_contact_points
 from model.contact_net import ContactNet, ContactNetConfig
 from model.data.windows import WindowDataset
 from model.data.motion_windows import MotionWindows
@@ -25,7 +25,7 @@ def stage1():
 
 def test_true_contact_points_are_the_nearest_sampled_points_turned_with_the_joints(windows):
     # the walker floats ~1 m above its floor: a 1 m contact distance flags some of its joints
-    data = MotionWindows(windows, mix=0.0, distance=1.0)
+    data = MotionWindows(windows, mix=0.0, contact=ContactSpec(contact_distance=1.0))
     for k in (0, len(windows) - 1):
         item, plain = data[k], windows[k]
         expected = nearest_contact_points(plain["joints"][None, 30:], plain["points"][None], 1.0)[0]
@@ -48,7 +48,7 @@ def test_items_are_fixed_per_epoch_and_change_with_it(windows):
 
 
 def test_the_mix_gives_a_fraction_of_the_windows_stage_one_contact_points(windows, stage1):
-    data = MotionWindows(windows, stage1=stage1, mix=0.5, distance=1.0)
+    data = MotionWindows(windows, stage1=stage1, mix=0.5, contact=ContactSpec(contact_distance=1.0))
     eps = contact_threshold(1.0, 0.2)
     plain = windows[2]
     with torch.no_grad():
@@ -64,7 +64,7 @@ def test_the_mix_gives_a_fraction_of_the_windows_stage_one_contact_points(window
         sources.append("stage1" if torch.equal(flag, predicted[..., 3]) else
                        "true" if torch.equal(flag, true[..., 3]) else "other")
     assert "other" not in sources and 3 <= sources.count("stage1") <= 13
-    assert sum(torch.equal(MotionWindows(windows, distance=1.0)[k]["contacts"], data[k]["contacts"])
+    assert sum(torch.equal(MotionWindows(windows, contact=ContactSpec(contact_distance=1.0))[k]["contacts"], data[k]["contacts"])
                for k in range(len(windows))) < len(windows)
 
 
