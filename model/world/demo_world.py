@@ -13,8 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .character import sample_body
+from .layout import generate_scene
 from .locomotion import sample_gait
-from .scenes import FURNITURE, KIND_NAMES, Scene, Seat, generate_scene, points_in_boxes
+from .scenes import FURNITURE, KIND_NAMES, Scene, Seat, points_in_boxes, surface_height
 from .story import stance_at, try_activity
 from .timeline import TAG, Timeline
 
@@ -97,7 +98,6 @@ def check_forecast(world: DemoWorld, root: np.ndarray, feet: np.ndarray) -> dict
 
     Returns {"heading_to_chair", "deepest_foot_mm", "root_in_furniture_frames", "ok", "problems"}.
     """
-    from .scenes import surface_height
     scene, seat = world.scene, world.seat
     start = world.joints[world.forecast_frame, 0]
     d0 = np.linalg.norm(seat.front - start[:2])

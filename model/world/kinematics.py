@@ -72,7 +72,7 @@ def apply(r, v):
     return np.einsum("...ij,...j->...i", r, v)
 
 
-def two_bone_ik(root, target, pole, l1, l2, max_extension=0.998):
+def two_bone_joint_positions(root, target, pole, l1, l2, max_extension=0.998):
     """Analytic two-bone IK.
 
     root, target, pole: [..., 3] (pole = direction the middle joint should bend towards);
@@ -206,7 +206,7 @@ def solve_pose(body: Body, c: Controls) -> np.ndarray:
     # Legs: the ankle follows the foot controls; the knee bends towards where the toes point.
     ankle_target = ankle_from_toe(body, c.toe, c.foot_yaw, c.foot_pitch)
     fwd = np.stack([np.cos(c.foot_yaw), np.sin(c.foot_yaw), np.zeros_like(c.foot_yaw)], -1)
-    knee, ankle = two_bone_ik(x[:, HIP], ankle_target, fwd, body.thigh[None], body.shin[None])
+    knee, ankle = two_bone_joint_positions(x[:, HIP], ankle_target, fwd, body.thigh[None], body.shin[None])
     x[:, KNEE], x[:, ANKLE] = knee, ankle
     x[:, FOOT] = ankle + apply(foot_frame(c.foot_yaw, c.foot_pitch), body.ankle_to_foot)
 
@@ -245,6 +245,6 @@ def solve_pose(body: Body, c: Controls) -> np.ndarray:
     if c.hand_override is not None:
         w = c.hand_override_weight[..., None]
         target = (1 - w) * target + w * c.hand_override
-    elbow, wrist = two_bone_ik(x[:, SHOULDER], target, pole, body.upper_arm[None], body.forearm[None])
+    elbow, wrist = two_bone_joint_positions(x[:, SHOULDER], target, pole, body.upper_arm[None], body.forearm[None])
     x[:, ELBOW], x[:, WRIST] = elbow, wrist
     return x

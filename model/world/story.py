@@ -9,17 +9,21 @@ motion is acted for 3x the wanted length and the stretch richest in (featured) a
 """
 from __future__ import annotations
 
-from dataclasses import replace
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .behaviours import direction, idle, plan_sit, plan_step, plan_touch, sit, step_up, touch, walk_segment
+from .behaviours import idle, walk_segment
 from .character import Body
 from .feet import NEVER, Plant
 from .locomotion import Gait, Stance, foot_target
 from .paths import plan_route
 from .scenes import Scene
+from .sitting import plan_sit, sit
+from .stepping import plan_step, step_up
 from .timeline import TAG, TAGS, Motion, Timeline, crop
+from .touching import plan_touch, touch
 
 ACTIVITIES = ("sit", "touch", "step", "idle", "wander", "stairs")
 _WEIGHTS = np.array([1.0, 1.0, 0.9, 0.9, 0.2, 1.1])
@@ -80,50 +84,80 @@ def _order_near(rng, here: np.ndarray, there: np.ndarray) -> np.ndarray:
     return np.argsort(d + rng.uniform(0, 1.0, len(d)))
 
 
+@dataclass(frozen=True)
+class _Use:
+    """How the story uses one kind of affordance (sit, touch, step): the scene's instances and where
+    each is, the plan for one, whether the plan's approach point must be checked free (a touch plan
+    checks its own way in), how the walk there ends, and doing it once."""
+    instances: Callable[[Scene], list]
+    place: Callable[[object], np.ndarray]
+    plan: Callable                        # (body, gait, scene, instance, rng) -> plan or None
+    check_approach: bool
+    once: Callable                        # (body, gait, scene, state, plan, rng) -> [(Segment, Stance)]
+    tries: int = 4                        # nearest candidates planned before giving up
+    turn_early: float = 0.8
+    min_route: float = 0.0                # routes this long are taken whatever the reach
+    turn_tag: int | None = None
+
+
+_USES = {
+    "sit": _Use(lambda scene: scene.seats, lambda a: a.front,
+                lambda body, gait, scene, a, rng: plan_sit(body, gait, scene, a, rng), check_approach=True,
+                once=lambda body, gait, scene, state, plan, rng: [sit(body, gait, state, plan, rng)],
+                # Turn while still walking in: the last steps back up to the seat, knees away from it.
+                turn_early=0.9, min_route=9.0, turn_tag=TAG["sit"]),
+    "touch": _Use(lambda scene: scene.touches, lambda a: a.point,
+                  lambda body, gait, scene, a, rng: plan_touch(body, gait, scene, a, rng), check_approach=False,
+                  once=lambda body, gait, scene, state, plan, rng: [touch(body, gait, state, plan, rng)], tries=5),
+    "step": _Use(lambda scene: scene.steps, lambda a: a.edge,
+                 lambda body, gait, scene, a, rng: plan_step(body, gait, a, rng), check_approach=True,
+                 once=lambda body, gait, scene, state, plan, rng: step_up(body, gait, scene, state, plan, rng)),
+}
+
+
 def _start_at_activity(body, gait, scene, rng, kind, next_kind=None):
     """(Stance, perform) standing ready at an affordance of this kind, or None. One near an
     affordance of `next_kind` is preferred, so the walk to the next activity is short."""
     near = _places(scene, next_kind) if next_kind else np.zeros((0, 2))
-    if kind == "sit":
-        for i in _order_near(rng, _places(scene, "sit"), near)[:4]:
-            plan = plan_sit(body, gait, scene, scene.seats[i], rng)
-            if plan is not None and scene.is_free(plan.seat.level, plan.stand_xy + direction(plan.seat.yaw) * 0.7):
-                st = stance_at(body, gait, scene, plan.seat.level, plan.stand_xy, plan.seat.yaw)
-                st.exit = plan.stand_xy + direction(plan.seat.yaw) * 0.7
-                return st, lambda tl: [sit(body, gait, tl.state, plan, rng)] + (
-                    [sit(body, gait, replace(tl.state, pelvis=st.pelvis.copy()), plan, rng)] if rng.random() < 0.6 else [])
-    elif kind == "touch":
-        for i in _order_near(rng, _places(scene, "touch"), near)[:5]:
-            plan = plan_touch(body, gait, scene, scene.touches[i], rng)
-            if plan is not None:
-                st = stance_at(body, gait, scene, plan.spot.level, plan.stand_xy, plan.yaw)
-                st.exit = plan.stand_xy + plan.spot.side * 0.5
-                return st, lambda tl: [touch(body, gait, tl.state, plan, rng)] + (
-                    [touch(body, gait, replace(tl.state, pelvis=st.pelvis.copy()), plan, rng)] if rng.random() < 0.6 else [])
-    elif kind == "stairs" and scene.flights:
-        # A little way before either end of a flight, facing roughly towards it.
-        k = int(_order_near(rng, _places(scene, "stairs"), near)[0])
-        fl, up = scene.flights[k // 2], k % 2 == 1       # landing k is where the climb should end
-        level = fl.lower if up else fl.upper
-        travel = fl.axis if up else -fl.axis
-        for _ in range(6):
-            xy = fl.landing(not up) - travel * rng.uniform(0.6, 2.0) + np.array(
-                (-travel[1], travel[0])) * rng.uniform(-0.8, 0.8)
-            if scene.is_free(level, xy):
-                yaw = float(np.arctan2(travel[1], travel[0]) + rng.uniform(-1.5, 1.5))
-                return stance_at(body, gait, scene, level, xy, yaw), lambda tl: []
-    elif kind == "step":
-        for i in _order_near(rng, _places(scene, "step"), near)[:4]:
-            plan = plan_step(body, gait, scene.steps[i], rng)
-            if plan is not None and scene.is_free(plan.step.level, plan.stand_xy + plan.step.normal * 0.55):
-                st = stance_at(body, gait, scene, plan.step.level, plan.stand_xy, plan.yaw)
-                st.exit = plan.stand_xy + plan.step.normal * 0.55
-                def perform(tl):
-                    out = step_up(body, gait, scene, tl.state, plan, rng)
-                    if not plan.turn and rng.random() < 0.6:      # back where it started: again
-                        out += step_up(body, gait, scene, out[-1][1], plan, rng)
-                    return out
-                return st, perform
+    if kind == "stairs" and scene.flights:
+        return _start_before_flight(body, gait, scene, rng, near)
+    use = _USES.get(kind)
+    if use is None:
+        return None
+    instances = use.instances(scene)
+    for i in _order_near(rng, _places(scene, kind), near)[:use.tries]:
+        plan = use.plan(body, gait, scene, instances[i], rng)
+        if plan is None or (use.check_approach and not scene.is_free(plan.level, plan.approach)):
+            continue
+        st = stance_at(body, gait, scene, plan.level, plan.stand_xy, plan.facing)
+        st.exit = plan.approach
+        return st, lambda tl, plan=plan, st=st: _perform_at_start(use, kind, body, gait, scene, tl, st, plan, rng)
+    return None
+
+
+def _perform_at_start(use: _Use, kind, body, gait, scene, tl: Timeline, st: Stance, plan, rng) -> list:
+    """The activity done once, and more often than not again (a step-up only when it ends where it began)."""
+    out = use.once(body, gait, scene, tl.state, plan, rng)
+    if kind == "step":
+        if not plan.turn and rng.random() < 0.6:
+            out += use.once(body, gait, scene, out[-1][1], plan, rng)
+    elif rng.random() < 0.6:
+        out += use.once(body, gait, scene, replace(tl.state, pelvis=st.pelvis.copy()), plan, rng)
+    return out
+
+
+def _start_before_flight(body, gait, scene, rng, near):
+    """A little way before either end of a flight, facing roughly towards it."""
+    k = int(_order_near(rng, _places(scene, "stairs"), near)[0])
+    fl, up = scene.flights[k // 2], k % 2 == 1       # landing k is where the climb should end
+    level = fl.lower if up else fl.upper
+    travel = fl.axis if up else -fl.axis
+    for _ in range(6):
+        xy = fl.landing(not up) - travel * rng.uniform(0.6, 2.0) + np.array(
+            (-travel[1], travel[0])) * rng.uniform(-0.8, 0.8)
+        if scene.is_free(level, xy):
+            yaw = float(np.arctan2(travel[1], travel[0]) + rng.uniform(-1.5, 1.5))
+            return stance_at(body, gait, scene, level, xy, yaw), lambda tl: []
     return None
 
 
@@ -152,7 +186,7 @@ def _walk_to(tl: Timeline, body, gait, scene, rng, level, goal_xy, final_xy, fin
 
 
 def try_activity(tl: Timeline, kind: str, body, gait, scene, rng, reach: float = MAX_ROUTE,
-                  repeat: float = 0.15) -> bool:
+                 repeat: float = 0.15) -> bool:
     """Walk to and do one activity of this kind (again, with probability `repeat`); False when
     none is reachable within `reach` metres of route (nothing is added then)."""
     st = tl.state
@@ -163,99 +197,96 @@ def try_activity(tl: Timeline, kind: str, body, gait, scene, rng, reach: float =
         if not levels:
             return False
     other = [k for k in levels if k != st.level]
-    # About half the time the activity is on another level: the walk takes the stairs.
     # Now and then the activity is on another level: the walk there takes the stairs.
     level = int(rng.choice(other)) if other and (rng.random() < 0.3 or st.level not in levels) else st.level
-    blend = lambda: int(rng.integers(9, 16))            # noqa: E731  0.3-0.5 s
+
+    def blend():
+        return int(rng.integers(9, 16))                 # 0.3-0.5 s
+
     if kind == "idle":
         seg, end = idle(body, gait, st, rng, rng.uniform(1.2, 3.0), scene)
         tl.add(seg, end, blend())
         return True
     if kind == "stairs":
-        # Up or down a flight to a free spot a little past its far end; sometimes back again.
-        flights = [f for f in scene.flights if st.level in (f.lower, f.upper)]
-        if not flights:
-            return False
-        fl = flights[int(rng.integers(0, len(flights)))]
-        for leg in range(2):
-            up = tl.state.level == fl.lower
-            target_level = fl.upper if up else fl.lower
-            travel = fl.axis if up else -fl.axis
-            far = fl.landing(up)
-            cells = (np.argwhere(scene.levels[target_level].free) + 0.5) * 0.05
-            rel = cells - far
-            dist = np.linalg.norm(rel, axis=1)
-            ok = (dist > 0.4) & (dist < 2.2) & (rel @ travel > 0.2 * dist)
-            if not ok.any():
-                return leg > 0
-            goal = cells[rng.choice(np.nonzero(ok)[0])]
-            if not _walk_to(tl, body, gait, scene, rng, target_level, goal, None, None,
-                            max_length=max(reach, 12.0)):
-                return leg > 0
-            if leg == 1 or rng.random() > max(repeat, 0.4):
-                return True
-            seg, end = idle(body, gait, tl.state, rng, rng.uniform(0.3, 1.0), scene)
-            tl.add(seg, end, blend())
-        return True
+        return _take_stairs(tl, body, gait, scene, rng, reach, repeat, blend)
     if kind == "wander":
-        goal = _random_free(scene, level, rng)
-        if goal is None or (level == st.level and not 1.2 < np.linalg.norm(goal - st.pelvis[:2]) < 5.0):
-            return False
-        via = None
-        if rng.random() < 0.3:
-            v = _random_free(scene, st.level, rng)
-            via = [v] if v is not None else None
-        return _walk_to(tl, body, gait, scene, rng, level, goal, None, None, via=via,
-                        max_length=max(reach, 12.0))
-    if kind == "sit":
-        seats = [s for s in scene.seats if s.level == level]
-        for i in _nearby_first(rng, st.pelvis[:2], [s.front for s in seats], 4):
-            plan = plan_sit(body, gait, scene, seats[i], rng)
-            if plan is None:
-                continue
-            approach = plan.stand_xy + direction(plan.seat.yaw) * 0.7
-            if not scene.is_free(level, approach):
-                continue
-            # Turn while still walking in: the last steps back up to the seat, knees away from it.
-            if _walk_to(tl, body, gait, scene, rng, level, approach, plan.stand_xy, plan.seat.yaw,
-                        turn_early=0.9, max_length=max(reach, 9.0), turn_tag=TAG["sit"]):
-                for _ in range(1 + (rng.random() < repeat)):     # sometimes sit down again
-                    seg, end = sit(body, gait, tl.state, plan, rng)
-                    tl.add(seg, end, blend())
-                return True
-        return False
-    if kind == "touch":
-        spots = [t for t in scene.touches if t.level == level]
-        for i in _nearby_first(rng, st.pelvis[:2], [t.point for t in spots], 5):
-            plan = plan_touch(body, gait, scene, spots[i], rng)
-            if plan is None:
-                continue
-            approach = plan.stand_xy + plan.spot.side * 0.5
-            if _walk_to(tl, body, gait, scene, rng, level, approach, plan.stand_xy, plan.yaw, max_length=reach):
-                for _ in range(1 + (rng.random() < repeat)):     # sometimes touch again
-                    seg, end = touch(body, gait, tl.state, plan, rng)
-                    tl.add(seg, end, blend())
-                return True
-        return False
-    if kind == "step":
-        steps = [s for s in scene.steps if s.level == level]
-        for i in _nearby_first(rng, st.pelvis[:2], [s.edge for s in steps], 4):
-            plan = plan_step(body, gait, steps[i], rng)
-            if plan is None:
-                continue
-            approach = plan.stand_xy + plan.step.normal * 0.55
-            if not scene.is_free(level, approach):
-                continue
-            if _walk_to(tl, body, gait, scene, rng, level, approach, plan.stand_xy, plan.yaw, max_length=reach):
-                for seg, end in step_up(body, gait, scene, tl.state, plan, rng):
-                    tl.add(seg, end, blend())
-                if not plan.turn and rng.random() < repeat:       # back where it started: again
-                    for seg, end in step_up(body, gait, scene, tl.state, plan, rng):
-                        tl.add(seg, end, blend())
-                tl.state.exit = approach
-                return True
-        return False
+        return _wander(tl, body, gait, scene, rng, level, reach)
+    if kind in _USES:
+        return _use_affordance(tl, kind, body, gait, scene, rng, level, reach, repeat, blend)
     raise ValueError(kind)
+
+
+def _use_affordance(tl: Timeline, kind, body, gait, scene, rng, level, reach, repeat, blend) -> bool:
+    """Sit, touch or step up: plan the nearest instances on `level` in turn, walk to the first that
+    can be done and do it (a step-up again only when it ends where it began)."""
+    use = _USES[kind]
+    instances = [a for a in use.instances(scene) if a.level == level]
+    for i in _nearby_first(rng, tl.state.pelvis[:2], [use.place(a) for a in instances], use.tries):
+        plan = use.plan(body, gait, scene, instances[i], rng)
+        if plan is None:
+            continue
+        approach = plan.approach
+        if use.check_approach and not scene.is_free(level, approach):
+            continue
+        if not _walk_to(tl, body, gait, scene, rng, level, approach, plan.stand_xy, plan.facing,
+                        turn_early=use.turn_early, max_length=max(reach, use.min_route), turn_tag=use.turn_tag):
+            continue
+        if kind == "step":
+            _add(tl, use.once(body, gait, scene, tl.state, plan, rng), blend)
+            if not plan.turn and rng.random() < repeat:       # back where it started: again
+                _add(tl, use.once(body, gait, scene, tl.state, plan, rng), blend)
+            tl.state.exit = approach
+        else:
+            for _ in range(1 + (rng.random() < repeat)):      # sometimes again
+                _add(tl, use.once(body, gait, scene, tl.state, plan, rng), blend)
+        return True
+    return False
+
+
+def _add(tl: Timeline, parts, blend) -> None:
+    for seg, end in parts:
+        tl.add(seg, end, blend())
+
+
+def _take_stairs(tl: Timeline, body, gait, scene, rng, reach, repeat, blend) -> bool:
+    """Up or down a flight to a free spot a little past its far end; sometimes back again."""
+    flights = [f for f in scene.flights if tl.state.level in (f.lower, f.upper)]
+    if not flights:
+        return False
+    fl = flights[int(rng.integers(0, len(flights)))]
+    for leg in range(2):
+        up = tl.state.level == fl.lower
+        target_level = fl.upper if up else fl.lower
+        travel = fl.axis if up else -fl.axis
+        far = fl.landing(up)
+        cells = (np.argwhere(scene.levels[target_level].free) + 0.5) * 0.05
+        rel = cells - far
+        dist = np.linalg.norm(rel, axis=1)
+        ok = (dist > 0.4) & (dist < 2.2) & (rel @ travel > 0.2 * dist)
+        if not ok.any():
+            return leg > 0
+        goal = cells[rng.choice(np.nonzero(ok)[0])]
+        if not _walk_to(tl, body, gait, scene, rng, target_level, goal, None, None,
+                        max_length=max(reach, 12.0)):
+            return leg > 0
+        if leg == 1 or rng.random() > max(repeat, 0.4):
+            return True
+        seg, end = idle(body, gait, tl.state, rng, rng.uniform(0.3, 1.0), scene)
+        tl.add(seg, end, blend())
+    return True
+
+
+def _wander(tl: Timeline, body, gait, scene, rng, level, reach) -> bool:
+    """A walk to a random free spot (1.2-5 m away on this level), now and then by way of another."""
+    st = tl.state
+    goal = _random_free(scene, level, rng)
+    if goal is None or (level == st.level and not 1.2 < np.linalg.norm(goal - st.pelvis[:2]) < 5.0):
+        return False
+    via = None
+    if rng.random() < 0.3:
+        v = _random_free(scene, st.level, rng)
+        via = [v] if v is not None else None
+    return _walk_to(tl, body, gait, scene, rng, level, goal, None, None, via=via, max_length=max(reach, 12.0))
 
 
 FEATURES = ("sit", "touch", "step", "stairs", "idle")
@@ -293,7 +324,6 @@ def act(body: Body, gait: Gait, scene: Scene, rng: np.random.Generator, frames: 
         f = next(g for g in FEATURES[i:] + FEATURES[:i] if offers[g] and g not in chosen)
         chosen.append(f)
     agenda = list(chosen)
-    feature = chosen[0] if chosen else None
 
     def refill():
         if not agenda:

@@ -35,7 +35,7 @@ def _face_points(lo, hi, axis, coord, rng, spacing, region_lo, region_hi):
     return p
 
 
-def sample_scene_points(scene: Scene, rng: np.random.Generator, region_lo=None, region_hi=None,
+def sample_box_surfaces(scene: Scene, rng: np.random.Generator, region_lo=None, region_hi=None,
                         spacing: float = SPACING) -> np.ndarray:
     """Points [M, 3] float32 on the scene's visible surfaces inside the region box."""
     w, d = scene.size

@@ -30,10 +30,10 @@ import numpy as np
 from ..contact import ContactSpec
 from ..data.sequence_io import MotionSequence, save_sequence
 from .character import sample_body
+from .layout import generate_scene
 from .locomotion import sample_gait
-from .scenes import generate_scene
 from .story import act, features_for
-from .surfaces import near_path, nearest_point_index, sample_scene_points
+from .surfaces import near_path, nearest_point_index, sample_box_surfaces
 from .timeline import TAGS
 
 FPS = 30.0
@@ -74,7 +74,7 @@ def generate_sequence(index: int, config: SyntheticConfig = SyntheticConfig()) -
     # the pelvis path, itself rounded to a 20 cm grid (at most 17.3 cm off).
     root = motion.joints[:, 0]
     margin = config.radius + 0.3
-    points = sample_scene_points(scene, rng, root.min(0) - margin, root.max(0) + margin)
+    points = sample_box_surfaces(scene, rng, root.min(0) - margin, root.max(0) + margin)
     centres = np.unique(np.round(root / 0.2), axis=0) * 0.2
     points = points[near_path(points, centres, config.radius + 0.18)]
     # Contact ground truth as scene point indices.

@@ -6,7 +6,7 @@ import pytest
 from model.checkpoint import DEFAULT_CONTACT_WEIGHTS, DEFAULT_MOTION_WEIGHTS, WEIGHTS_DIR, read_meta
 from model.forecaster import Forecaster
 from model.world.demo_world import demo_world
-from model.world.surfaces import sample_scene_points
+from model.world.surfaces import sample_box_surfaces
 
 
 def test_the_shipped_weights_fit_the_budget_and_say_what_they_are():
@@ -24,7 +24,7 @@ def test_the_shipped_weights_fit_the_budget_and_say_what_they_are():
 def forecast():
     world = demo_world(0)
     rng = np.random.default_rng(0)
-    points = sample_scene_points(world.scene, rng)
+    points = sample_box_surfaces(world.scene, rng)
     f = world.forecast_frame
     root = world.joints[f, 0]
     near = points[np.linalg.norm(points - root, axis=1) < 2.5]
