@@ -72,13 +72,12 @@ def forecast(context, armature, frame: int | None = None, settings: ForecastSett
     """Forecast `armature` (object or name) from `frame` (default: the current frame) and key it into a
     forecast action; a forecast already shown on it is replaced. `progress(fraction, text)` is told
     how far it got. Raises ForecastError (nothing changed) on any bad input."""
-    from ..model.contact import contact_threshold
-
     settings = settings or ForecastSettings()
     report = progress or (lambda fraction, text: None)
     t_start = time.perf_counter()
     report(0.0, "Loading the model")
     forecaster = load_forecaster(context, settings)
+    from ..model.contact import contact_threshold  # the model needs torch: only once it was found
     meta = forecaster.meta
     prep = prepare_shot(context, armature, frame, settings.joint_map, _frames_to_key(settings, meta.future),
                         meta.fps)
@@ -177,7 +176,7 @@ def has_forecast(armature) -> bool:
 def clear(context, armature) -> None:
     """Remove the forecast shown on `armature` and show the user's own action again."""
     obj = armature_object(armature)
-    if not ownership.clear(obj):
+    if not ownership.remove_forecast(obj):
         raise ForecastError(f"Armature {obj.name!r} shows no forecast: there is nothing to clear")
 
 

@@ -132,6 +132,9 @@ def run_in_blender(code: str, zip_path: Path | None = None, timeout: float = 300
 
 
 def _child_main(code_path: str, result_path: str, zip_path: str | None = None) -> int:
+    # The child is a fresh Blender: the source tree's modules this file imported are not the add-on.
+    for name in [m for m in sys.modules if m.split(".")[0] == "contact_forecast_addon"]:
+        del sys.modules[name]
     bpy = import_bpy()
     namespace = {"bpy": bpy, "addon_module": None, "result": {}}
     try:

@@ -2,8 +2,9 @@
 plan, forward kinematics and a solve), shared by the tests of solve/bones.py and solve/contacts.py."""
 from __future__ import annotations
 
-import forecast_rigs
 import numpy as np
+
+import forecast_rigs
 from addon_source import addon_module
 
 rot = addon_module("rig.rotations")

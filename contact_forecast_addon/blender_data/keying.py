@@ -1,5 +1,5 @@
 """The one place that knows how Blender stores keys: legacy actions (4.2, 4.3), slotted actions
-(4.4, 4.5) and 5.0 (legacy API removed); reference/BLENDER.md §3.1-3.2.
+(4.4, 4.5) and 5.0 (legacy API removed); see docs/blender.md, "Keys".
 
 Keys are written in bulk (`keyframe_points.add` + `foreach_set`), never one `keyframe_insert` at a time.
 """

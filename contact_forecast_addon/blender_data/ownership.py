@@ -195,7 +195,7 @@ def _remove_parts(parts: list) -> None:
     bpy.data.batch_remove(parts)
 
 
-def clear(obj) -> bool:
+def remove_forecast(obj) -> bool:
     """Remove the forecast of `obj` and show the user's action again. False when there was none."""
     rec = record_of(obj)
     if rec is None:

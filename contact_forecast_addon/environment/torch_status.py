@@ -13,8 +13,8 @@ import os
 import re
 import tomllib
 
-# The extension root: the folder holding blender_manifest.toml, one level above this package.
-_EXTENSION_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# The extension root: the folder holding blender_manifest.toml, two levels above this file's package.
+_EXTENSION_DIR = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 MIN_TORCH = (2, 1)          # as pyproject.toml's torch>=2.1
 
 

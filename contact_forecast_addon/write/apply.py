@@ -36,7 +36,7 @@ def apply_forecast(armature, key_step: int = 1) -> int:
         pick &= (np.abs((x - rec.frame) % key_step) < 1e-6) | (np.abs(x - rec.end) < 1e-6)
         curves[(path, int(index))] = (x[pick], y[pick], fc.evaluate(rec.frame))
     user = rec.user_action
-    ownership.clear(obj)
+    ownership.remove_forecast(obj)
     if user is None:
         user = bpy.data.actions.new(f"{obj.name}Action")
         keying.assign_action(obj, user)

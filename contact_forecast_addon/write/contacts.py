@@ -52,5 +52,5 @@ def show_contacts(context, prep, result, settings,
             result.preview = made[0].name
             prep.timings["preview"] = time.perf_counter() - t0
     except BaseException:
-        ownership.clear(obj)                # leave no half-made forecast behind
+        ownership.remove_forecast(obj)                # leave no half-made forecast behind
         raise

@@ -28,13 +28,13 @@ def key_forecast(context, prep, window, joints_units, contact_points_m, model_fp
         raise
     t1 = time.perf_counter()
     if rec is not None:
-        ownership.clear(obj)                # a second forecast replaces the first
+        ownership.remove_forecast(obj)                # a second forecast replaces the first
     key_frames = prep.frame + np.arange(1, prep.count + 1, dtype=np.float64)
     action, bag = ownership.create_forecast_action(obj, prep.frame)
     try:
         channels, user_values = write_bone_keys(obj, bag, keys, window.state, prep.frame, key_frames)
     except BaseException:
-        ownership.clear(obj)                # leave no half-written forecast behind
+        ownership.remove_forecast(obj)                # leave no half-written forecast behind
         raise
     ownership.finish_record(obj, prep.frame + prep.count, channels, user_values)
     prep.timings["keying"] = time.perf_counter() - t1

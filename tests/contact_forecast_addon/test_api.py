@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import sys
 
-import blender_scenes as bs
-import forecast_rigs
 import numpy as np
 import pytest
+
+import blender_scenes as bs
+import forecast_rigs
 from blender_env import RecordingLayout
 
 J = forecast_rigs.JOINTS.index

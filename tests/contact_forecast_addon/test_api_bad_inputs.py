@@ -3,9 +3,10 @@ from __future__ import annotations
 
 import math
 
-import blender_scenes as bs
 import numpy as np
 import pytest
+
+import blender_scenes as bs
 from blender_env import run_in_blender
 
 

@@ -4,12 +4,13 @@ Clears and Applies with this version."""
 from __future__ import annotations
 
 import shutil
-from pathlib import Path
 
-import blender_scenes as bs
 import numpy as np
 
-FIXTURE = Path(__file__).resolve().parent / "fixtures" / "forecast_0.1.0.blend"
+import blender_scenes as bs
+from blender_env import REPO_ROOT
+
+FIXTURE = REPO_ROOT / "tests" / "fixtures" / "forecast_0.1.0.blend"
 
 
 def open_fixture(bpy, tmp_path):

@@ -1,12 +1,14 @@
 """The repository builds into a valid Blender extension that installs, enables, disables and re-enables."""
 from __future__ import annotations
 
+import re
 import sys
 import zipfile
 from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
+
 from blender_env import (
     REPO_ROOT,
     RecordingLayout,
@@ -36,29 +38,44 @@ def test_manifest_follows_the_platform_rules():
     assert license_text.split()[:7] == ["GNU", "GENERAL", "PUBLIC", "LICENSE", "Version", "3,", "29"]
 
 
-def test_built_zip_holds_the_addon_and_the_model_but_no_development_files(extension_zip):
+# What the installed add-on runs, and nothing else: the Blender side, the networks and their weights.
+ALLOWED_IN_ZIP = (
+    r"blender_manifest\.toml", r"__init__\.py", r"LICENSE", r"README\.md", r"CHANGELOG\.md",
+    r"contact_forecast_addon/[a-z_]+\.py",
+    r"contact_forecast_addon/(rig|read|solve|write|blender_data|environment|ui|cli)/[a-z_]+\.py",
+    r"contact_forecast_addon/rig/presets/[a-z_]+\.json",
+    r"model/(__init__|skeleton|contact|dct|layers|pointops|pvcnn|contact_net|motion_net|forecaster|checkpoint)\.py",
+    r"model/weights/[a-z_]+\.safetensors", r"model/weights/MODEL_CARD\.md",
+)
+
+
+def test_built_zip_holds_only_what_the_addon_runs(extension_zip):
     names = set(zipfile.ZipFile(extension_zip).namelist())
-    for required in ("blender_manifest.toml", "__init__.py", "LICENSE",
-                     "contact_forecast_addon/__init__.py", "model/__init__.py", "model/skeleton.py"):
+    assert sorted(n for n in names if not any(re.fullmatch(p, n) for p in ALLOWED_IN_ZIP)) == []
+    for required in ("blender_manifest.toml", "__init__.py", "LICENSE", "contact_forecast_addon/__init__.py",
+                     "contact_forecast_addon/api.py", "contact_forecast_addon/rig/presets/smplx.json",
+                     "model/forecaster.py", "model/weights/motion_lite.safetensors"):
         assert required in names
-    model_data = REPO_ROOT / "model" / "data"
-    for path in model_data.rglob("*.py") if model_data.is_dir() else ():
-        assert path.relative_to(REPO_ROOT).as_posix() in names
-    excluded_roots = ("tests/", "data/", "runs/", "dist/", "build/", "paper/", ".venv/", ".ci/", ".git/")
-    assert not [n for n in names if n.startswith(excluded_roots)]
-    assert not [n for n in names if "__pycache__/" in n or n.endswith(".pyc")]
-    assert not names & {"Makefile", "pyproject.toml", "requirements-dev.txt", ".gitignore"}
+    assert not [n for n in names if n.startswith(("model/world/", "model/data/", "contact_forecast_addon/dev/"))]
+
+
+def test_the_zip_allow_list_refuses_what_a_user_never_runs():
+    stray = ("pyflakes-4.1.0-py2.py3-none-any.whl", "model/train.py", "model/world/scenes.py",
+             "contact_forecast_addon/dev/demo_scene.py", "tests/fixtures/forecast_0.1.0.blend")
+    assert not [n for n in stray if any(re.fullmatch(p, n) for p in ALLOWED_IN_ZIP)]
 
 
 @pytest.mark.skipif(not bpy_installed(), reason="Blender's extension CLI ships in the bpy module")
 def test_exclude_patterns_drop_top_level_folders_only(tmp_path):
     # A source tree with a decoy of everything the patterns must drop, and nested look-alikes they must keep.
     source = tmp_path / "source"
-    kept = ["blender_manifest.toml", "__init__.py", "model/__init__.py", "model/data/__init__.py",
-            "model/data/scenes.py", "contact_forecast_addon/tests/__init__.py"]
+    kept = ["blender_manifest.toml", "__init__.py", "model/__init__.py", "model/forecaster.py",
+            "contact_forecast_addon/tests/__init__.py", "contact_forecast_addon/data/__init__.py"]
     dropped = ["tests/test_x.py", "data/seq.npz", "runs/log.txt", "dist/old.zip", "build/x.o",
                ".venv/lib/site.py", ".ci/run", "Makefile", "pyproject.toml", "requirements-dev.txt",
-               "model/__pycache__/skeleton.cpython-311.pyc", "contact_forecast.zip"]
+               "model/__pycache__/skeleton.cpython-311.pyc", "contact_forecast.zip", "stray-1.0-py3-none-any.whl",
+               "model/data/__init__.py", "model/world/scenes.py", "model/train.py", "docs/method.md",
+               "contact_forecast_addon/dev/run.py", "tests/fixtures/shot.blend"]
     for name in kept + dropped:
         (source / name).parent.mkdir(parents=True, exist_ok=True)
         (source / name).write_text("")

@@ -7,6 +7,7 @@ import sys
 import zipfile
 
 import pytest
+
 from blender_env import REPO_ROOT, bpy_installed, manifest, validate_extension
 
 needs_cli = pytest.mark.skipif(not bpy_installed(), reason="Blender's extension CLI ships in the bpy module")

@@ -3,10 +3,11 @@ from __future__ import annotations
 
 import re
 
-import blender_scenes as bs
-import forecast_rigs
 import numpy as np
 import pytest
+
+import blender_scenes as bs
+import forecast_rigs
 
 
 def at_30_fps(bpy):

@@ -1,8 +1,9 @@
 """What the past window tells before forecasting (read/past_checks.py, numpy only)."""
 from __future__ import annotations
 
-import forecast_rigs
 import numpy as np
+
+import forecast_rigs
 from addon_source import addon_module
 
 rt = addon_module("read.past_checks")

@@ -4,9 +4,10 @@ from __future__ import annotations
 import time
 import tracemalloc
 
-import blender_scenes as bs
 import numpy as np
 import pytest
+
+import blender_scenes as bs
 
 
 def sample(blender, rig, center, radius=2.5, count=2000, **kw):

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+
 from addon_source import addon_module
 
 rt = addon_module("rig.frame_rate")

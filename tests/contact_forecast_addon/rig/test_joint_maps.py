@@ -3,9 +3,10 @@ from __future__ import annotations
 
 import json
 
-import forecast_rigs
 import numpy as np
 import pytest
+
+import forecast_rigs
 from addon_source import addon_module
 
 jm = addon_module("rig.joint_maps")

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from addon_source import addon_module
 
 rot = addon_module("rig.rotations")

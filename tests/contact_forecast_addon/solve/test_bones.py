@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from addon_source import addon_module
 from solve_rigs import angle_between, build_rig, fk, plan_for, posed_basis, solve
 

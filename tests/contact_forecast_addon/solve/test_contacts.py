@@ -1,9 +1,10 @@
 """The contact cleanup (solve/contacts.py, numpy only): two-bone IK, contact pins, pinned feet."""
 from __future__ import annotations
 
-import forecast_rigs
 import numpy as np
 import pytest
+
+import forecast_rigs
 from addon_source import addon_module
 from solve_rigs import build_rig, fk, plan_for, posed_basis, solve
 

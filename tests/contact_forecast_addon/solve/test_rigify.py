@@ -8,11 +8,12 @@ import subprocess
 import sys
 import textwrap
 
+import numpy as np
+import pytest
+
 import blender_env
 import blender_scenes as bs
 import forecast_rigs
-import numpy as np
-import pytest
 from addon_source import addon_module
 
 J = forecast_rigs.JOINTS.index

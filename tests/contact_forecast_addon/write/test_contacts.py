@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import json
 
-import blender_scenes as bs
-import forecast_rigs
 import numpy as np
 import pytest
+
+import blender_scenes as bs
+import forecast_rigs
 from blender_env import RecordingLayout, run_in_blender
 
 J = forecast_rigs.JOINTS.index

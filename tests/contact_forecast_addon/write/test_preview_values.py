@@ -3,6 +3,7 @@ colour ramp (plain numpy, no Blender)."""
 from __future__ import annotations
 
 import numpy as np
+
 from addon_source import addon_module
 
 ce = addon_module("write.empties")
