@@ -175,16 +175,45 @@ def _foot_clear(body: Body, side: int, ankle_xy, yaw, ground, boxes) -> bool:
     return not points_in_boxes(pts, grown).any()
 
 
+@dataclass
+class _RootTrack:
+    """The pelvis path of a walk, frame by frame (n_max frames, of which the root moves in n_root)."""
+    n_root: int
+    t: np.ndarray               # [n_max] frame numbers
+    s: np.ndarray               # [n_max] arc length along the route (m)
+    xy: np.ndarray              # [n_max, 2]
+    yaw: np.ndarray             # [n_max]
+    vel: np.ndarray             # [n_max] m/s along the route
+    acc: np.ndarray
+    omega: np.ndarray           # [n_max] yaw rate (rad/s)
+    d1: float                   # the closing turn (rad) and the frame it starts
+    t1_start: float
+    on_stairs: np.ndarray       # [n_max] bool: on a flight or its approach / exit
+    on_flight: np.ndarray       # [n_max] bool: on the treads
+    phase: np.ndarray           # [n_max] step phase: foot i lands at phase 0.9 + i
+
+
 def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, speed: float,
          final_yaw: float | None, rng: np.random.Generator, tag_walk: int, tag_stairs: int,
          turn_early: float = 0.8) -> tuple[Segment, Stance]:
     """Walk the route from `state` (standing) to its end, then face final_yaw, and stop.
     `turn_early`: fraction of the final turn made while still moving (backing up to a seat)."""
+    track = _root_track(body, gait, state, route, speed, final_yaw, turn_early)
+    feet, lifts, plants, last_land = _footsteps(body, gait, scene, state, route, track, rng)
+    n = min(max(track.n_root, last_land + int(0.2 * FPS)), len(track.t))
+    seg, ground_ref = _walk_tracks(body, gait, state, route, track, lifts, plants, n, tag_walk, tag_stairs)
+    end = Stance(pelvis=seg.pelvis[-1].copy(), yaw=float(seg.yaw[-1]),
+                 level=scene.level_at(np.r_[track.xy[n - 1], ground_ref[-1] + 0.01]), feet=feet)
+    return seg, end
+
+
+def _root_track(body: Body, gait: Gait, state: Stance, route: Route, speed: float, final_yaw: float | None,
+                turn_early: float) -> _RootTrack:
+    """Speed profile, turns at the start (in place when large) and the end, and the step phase."""
     stair_speed = min([fl.run * gait.stair_cadence * (1.0 if up else 0.85) * (0.5 if gait.step_to else 1.0)
                        for _, _, fl, up in route.stairs] or [speed])
     v = speed_profile(route, speed, gait.accel, gait.decel, gait.lateral, stair_speed)
     s_move = timing(route, v)
-    # Turning at the start (in place when large) and at the end.
     moving = route.length >= MIN_ROUTE
     d0 = wrap(route.heading[0] - state.yaw) if moving else 0.0
     d1 = wrap(final_yaw - (route.heading[-1] if moving else state.yaw)) if final_yaw is not None else 0.0
@@ -212,8 +241,15 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
     for s0, s1, fl, up in route.stairs:
         # The flight and the approach to / exit from it (steps are adjusted, eyes down).
         on_stairs |= (s >= s0 - 0.6) & (s <= s1 + 0.6)
+    on_flight, phase = _step_phase(body, gait, route, s, vel, omega)
+    return _RootTrack(n_root=n_root, t=t, s=s, xy=xy, yaw=yaw, vel=vel, acc=acc, omega=omega, d1=d1,
+                      t1_start=t1_start, on_stairs=on_stairs, on_flight=on_flight, phase=phase)
 
-    # Cadence: steps lengthen with speed (and stature); turning in place still needs steps.
+
+def _step_phase(body: Body, gait: Gait, route: Route, s, vel, omega) -> tuple[np.ndarray, np.ndarray]:
+    """(on the treads [n] bool, step phase [n]) from the cadence: steps lengthen with speed (and
+    stature); turning in place still needs steps; stairs set their own cadence."""
+    n_max = len(s)
     step_len = gait.step_scale * body.height * np.clip(vel / 1.3, 0.05, 2.0) ** 0.55
     cadence = np.maximum(vel / np.maximum(step_len, 1e-3), gait.cadence_min * np.minimum(
         1.0, np.maximum(vel / 0.3, np.abs(omega) / 0.6)))
@@ -226,7 +262,13 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
         stair_cadence[on] = gait.stair_cadence * (1.0 if up else 0.85)
     cadence = np.where(on_flight, stair_cadence, cadence)
     cadence = np.maximum(cadence, gait.cadence_min)
-    phase = np.r_[0.0, np.cumsum(cadence[:-1] / FPS)]
+    return on_flight, np.r_[0.0, np.cumsum(cadence[:-1] / FPS)]
+
+
+def _footsteps(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, track: _RootTrack, rng):
+    """Left and right steps along the track until the pelvis has stopped with both feet beside each
+    other. Returns (feet at the end, lift frame of each foot's first plant, new plants, last landing)."""
+    t, phase, n_root, xy, yaw = track.t, track.phase, track.n_root, track.xy, track.yaw
 
     def time_at(ph):
         return float(np.interp(ph, phase, t))
@@ -242,9 +284,9 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
     solids = scene.boxes[~np.isin(scene.kind, (FLOOR, CEILING))]
     lifts, plants = {}, []
     last_land = -1
+    d0 = wrap(route.heading[0] - state.yaw) if route.length >= MIN_ROUTE else 0.0
     first = 0 if (d0 > 0.3 or (abs(d0) <= 0.3 and rng.random() < 0.5)) else 1
     k_feet = {}
-    speed_scale = lambda tt: float(np.clip(np.interp(tt, t, vel) / 1.3, 0.0, 1.2))   # noqa: E731
     for i in range(200):
         side = (first + i) % 2
         land_ph = 0.9 + i
@@ -256,34 +298,9 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
         # (plants from earlier behaviours landed before this walk began: frame 0 is their floor)
         t_lift = max(t_lift, last_land + 1, (feet[side].land + 3) if own[side] else 0)
         t_land = max(t_land, t_lift + 7)
-        tm = min(int(round(t_mid)), n_root - 1)
-        p_xy, p_yaw = xy[tm], yaw[tm]
-        lat = np.array((-np.sin(p_yaw), np.cos(p_yaw))) * (gait.foot_sep if side == 0 else -gait.foot_sep)
-        ankle = p_xy + lat
-        fyaw = p_yaw + (gait.toe_out if side == 0 else -gait.toe_out)
         cur = feet[side]
-        ground = float(scene.surface_height(ankle, cur.ground + 0.3))
-        snapped = False
-        s_mid = float(np.interp(min(t_mid, n_root - 1), t, s))
-        for s0, s1, fl, up in route.stairs:
-            if not (s0 - 0.6 <= s_mid <= s1 + 0.6):
-                continue
-            key = id(fl)
-            if key not in k_feet:
-                k_feet[key] = [_tread_of(fl, fl.along(ankle_xy_of(body, f))) for f in feet]
-            got = _snap(body, side, fl, up, ankle, k_feet[key], gait.step_to, gait.toe_out)
-            if got is not None:
-                ankle, fyaw, ground, k = got
-                k_feet[key][side] = k
-                snapped = True
-            break
-        if not snapped and not _foot_clear(body, side, ankle, fyaw, ground, solids):
-            # Cutting a corner (a door jamb): bring the foot in under the pelvis line.
-            for pull in (0.5, 1.0):
-                cand = ankle + (p_xy - ankle) * pull
-                if _foot_clear(body, side, cand, fyaw, ground, solids) or pull == 1.0:
-                    ankle = cand
-                    break
+        ankle, fyaw, ground, snapped = _foot_place(body, gait, scene, route, track, feet, k_feet, side, t_mid,
+                                                   solids)
         toe = foot_target(body, side, ankle, fyaw, ground)
         # A long step in a short swing would whip the foot: lift earlier (less double support)
         # so the swing's peak speed stays under MAX_FOOT_SPEED.
@@ -296,12 +313,7 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
         moved = np.linalg.norm(toe - cur.toe) > 0.03 or abs(wrap(fyaw - cur.yaw)) > 0.15
         done_root = t_mid >= n_root - 1
         if moved or (snapped and np.linalg.norm(toe - cur.toe) > 0.005):
-            sc = speed_scale(t_land)
-            rise = ground - cur.ground
-            new = Plant(side=side, land=t_land, lift=NEVER, toe=toe, yaw=float(cur.yaw + wrap(fyaw - cur.yaw)),
-                        ground=ground, heel_strike=gait.heel_strike * sc * (0.3 if rise > 0.05 else 1.0),
-                        toe_off=gait.toe_off * max(sc, 0.2),
-                        clearance=gait.clearance * (0.6 + 0.4 * sc) + (0.03 if abs(rise) > 0.05 else 0.0))
+            new = _plant(gait, track, cur, side, t_land, toe, fyaw, ground)
             if own[side]:
                 cur.lift = t_lift
             else:
@@ -312,12 +324,57 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
             last_land = t_land
         if done_root and all(np.linalg.norm(feet[k].toe[:2] - final_toe[k][:2]) < 0.04 for k in range(2)):
             break                     # the pelvis has stopped and both feet are beside each other
-    n = max(n_root, last_land + int(0.2 * FPS))
-    n = min(n, n_max)
-    pelvis_xy = xy[:n]
-    yaw = yaw[:n]
-    vel, acc, omega = vel[:n], acc[:n], omega[:n]
-    # Ground under the body: each foot's surface height, eased across its swings, averaged.
+    return feet, lifts, plants, last_land
+
+
+def _foot_place(body: Body, gait: Gait, scene: Scene, route: Route, track: _RootTrack, feet, k_feet, side: int,
+                t_mid: float, solids) -> tuple[np.ndarray, float, float, bool]:
+    """(ankle xy, foot yaw, ground height, snapped to a tread) of a step of `side` landing beside the
+    pelvis at frame t_mid; on a flight the foot goes onto a tread, elsewhere clear of the solids."""
+    n_root = track.n_root
+    tm = min(int(round(t_mid)), n_root - 1)
+    p_xy, p_yaw = track.xy[tm], track.yaw[tm]
+    lat = np.array((-np.sin(p_yaw), np.cos(p_yaw))) * (gait.foot_sep if side == 0 else -gait.foot_sep)
+    ankle = p_xy + lat
+    fyaw = p_yaw + (gait.toe_out if side == 0 else -gait.toe_out)
+    ground = float(scene.surface_height(ankle, feet[side].ground + 0.3))
+    snapped = False
+    s_mid = float(np.interp(min(t_mid, n_root - 1), track.t, track.s))
+    for s0, s1, fl, up in route.stairs:
+        if not (s0 - 0.6 <= s_mid <= s1 + 0.6):
+            continue
+        key = id(fl)
+        if key not in k_feet:
+            k_feet[key] = [_tread_of(fl, fl.along(ankle_xy_of(body, f))) for f in feet]
+        got = _snap(body, side, fl, up, ankle, k_feet[key], gait.step_to, gait.toe_out)
+        if got is not None:
+            ankle, fyaw, ground, k = got
+            k_feet[key][side] = k
+            snapped = True
+        break
+    if not snapped and not _foot_clear(body, side, ankle, fyaw, ground, solids):
+        # Cutting a corner (a door jamb): bring the foot in under the pelvis line.
+        for pull in (0.5, 1.0):
+            cand = ankle + (p_xy - ankle) * pull
+            if _foot_clear(body, side, cand, fyaw, ground, solids) or pull == 1.0:
+                ankle = cand
+                break
+    return ankle, fyaw, ground, snapped
+
+
+def _plant(gait: Gait, track: _RootTrack, cur: Plant, side: int, t_land: int, toe, fyaw: float,
+           ground: float) -> Plant:
+    """The next plant of a foot, its heel strike, toe off and clearance scaled by the walking speed."""
+    sc = float(np.clip(np.interp(t_land, track.t, track.vel) / 1.3, 0.0, 1.2))
+    rise = ground - cur.ground
+    return Plant(side=side, land=t_land, lift=NEVER, toe=toe, yaw=float(cur.yaw + wrap(fyaw - cur.yaw)),
+                 ground=ground, heel_strike=gait.heel_strike * sc * (0.3 if rise > 0.05 else 1.0),
+                 toe_off=gait.toe_off * max(sc, 0.2),
+                 clearance=gait.clearance * (0.6 + 0.4 * sc) + (0.03 if abs(rise) > 0.05 else 0.0))
+
+
+def _support_height(state: Stance, lifts: dict, plants: list[Plant], n: int) -> np.ndarray:
+    """[2, n] the surface height under each foot, eased across its swings."""
     support = np.zeros((2, n))
     for side in range(2):
         seq = [state.feet[side]] + [p for p in plants if p.side == side]
@@ -329,7 +386,11 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
             u = (tt - a_lift) / max(b.land - a_lift, 1)
             g = np.where(tt > a_lift, a.ground + (b.ground - a.ground) * minimum_jerk(u), g)
         support[side] = g
-    ground_ref = _smooth(support.mean(0), 6.0)
+    return support
+
+
+def _swing_envelope(lifts: dict, plants: list[Plant], n: int) -> np.ndarray:
+    """[n] 0 standing, 1 while the feet take steps (smoothed): scales the gait's oscillations."""
     swinging = np.zeros(n)
     for side in range(2):
         seq = [p for p in plants if p.side == side]
@@ -338,14 +399,28 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
             if prev_lift is not None:
                 swinging[max(prev_lift, 0):min(p.land, n)] = 1.0
             prev_lift = p.lift if p.lift < NEVER else None
-    env = np.clip(_smooth(swinging, 8.0) * 1.6, 0.0, 1.0)
-    stairs_n = on_stairs[:n] | (np.abs(_smooth(support.mean(0), 1.0) - ground_ref) > 0.02)
+    return np.clip(_smooth(swinging, 8.0) * 1.6, 0.0, 1.0)
+
+
+def _walk_tracks(body: Body, gait: Gait, state: Stance, route: Route, track: _RootTrack, lifts, plants, n: int,
+                 tag_walk: int, tag_stairs: int) -> tuple[Segment, np.ndarray]:
+    """The walk's Segment over its first n frames (pelvis on the mean support height, upper-body
+    channels and gait amplitudes), and that ground reference [n]."""
+    pelvis_xy = track.xy[:n]
+    yaw = track.yaw[:n]
+    vel, acc, omega = track.vel[:n], track.acc[:n], track.omega[:n]
+    s = track.s
+    # Ground under the body: each foot's surface height, eased across its swings, averaged.
+    support = _support_height(state, lifts, plants, n)
+    ground_ref = _smooth(support.mean(0), 6.0)
+    env = _swing_envelope(lifts, plants, n)
+    stairs_n = track.on_stairs[:n] | (np.abs(_smooth(support.mean(0), 1.0) - ground_ref) > 0.02)
     vs = np.clip(vel / 1.3, 0.3, 1.3)
     heading_ahead = np.interp(np.minimum(np.arange(n) + 20, n - 1), np.arange(n), yaw)
     up_flag = np.zeros(n)
     for s0, s1, fl, up in route.stairs:
         up_flag[(s[:n] >= s0) & (s[:n] <= s1)] = 1.0 if up else -1.0
-    stair_w = _smooth(np.abs(up_flag) * on_flight[:n], 8.0)
+    stair_w = _smooth(np.abs(up_flag) * track.on_flight[:n], 8.0)
     ch = {
         "pitch": np.full(n, gait.pelvis_tilt),
         "roll": np.zeros(n),
@@ -364,10 +439,8 @@ def walk(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route, spee
     z = ground_ref + body.pelvis_height - 0.012 * env - 0.03 * stair_w
     seg = Segment(n=n, pelvis=np.concatenate([pelvis_xy, z[:, None]], 1), yaw=yaw, channels=ch, amps=amps,
                   tag=np.where(stairs_n, tag_stairs, tag_walk), lifts=lifts, plants=plants)
-    seg.final_turn = int(min(t1_start, n)) if abs(d1) > 0.5 else n
-    end = Stance(pelvis=seg.pelvis[-1].copy(), yaw=float(yaw[-1]),
-                 level=scene.level_at(np.r_[pelvis_xy[-1], ground_ref[-1] + 0.01]), feet=feet)
-    return seg, end
+    seg.final_turn = int(min(track.t1_start, n)) if abs(track.d1) > 0.5 else n
+    return seg, ground_ref
 
 
 def _smooth(x, sigma):

@@ -81,8 +81,25 @@ class Timeline:
 
     def finish(self, frames: int | None = None) -> Motion:
         """Solve the first `frames` frames (all when None)."""
-        body = self.body
         n_all = self.n
+        n = n_all if frames is None else min(frames, n_all)
+        channels, amps, pelvis, yaw, targets, weights = self._blended_tracks()
+        c, pelvis = self._controls(channels, amps, pelvis, yaw, targets, weights)
+        state = self._fit_legs(c, pelvis)
+        x = solve_pose(self.body, c)
+        x = _keep_hands_out(self.body, c, x, self.scene, self._hand_contacts())
+        contact, where = self._contacts(x, state)
+        tag = np.concatenate([s.tag for _, s, _ in self.segments])
+        keep = slice(0, n)
+        c_cut = Controls.zeros(n)
+        for k, v in c.arrays():
+            c_cut.set(k, v[keep])
+        return Motion(joints=x[keep], controls=c_cut, foot_state=state[keep], contact_xyz=where[keep],
+                      contact=contact[keep], tag=tag[keep], plants=self.plants)
+
+    def _blended_tracks(self):
+        """The segments' tracks end to end, each join blended over the later segment's `blend`
+        frames: (channels, amps, pelvis [n, 3], yaw [n], hand targets, hand weights)."""
         first = self.segments[0][1]
         channels = {k: np.concatenate([s.channels[k] for _, s, _ in self.segments]) for k in first.channels
                     if not k.startswith(("target:", "weight:"))}
@@ -96,6 +113,7 @@ class Timeline:
         for off, seg, blend in self.segments[1:]:
             b = min(blend, seg.n)
             w = smoothstep((np.arange(b) + 1) / (b + 1))
+
             def fade(x, delta):
                 x[off:off + b] += delta * (1 - w).reshape(-1, *([1] * (x.ndim - 1)))
             fade(pelvis, pelvis[off - 1] - pelvis[off])
@@ -113,9 +131,12 @@ class Timeline:
                 mix = (old[..., None] * tp[None] + new[..., None] * tn) / np.maximum(total, 1e-9)[..., None]
                 targets[m][off:off + b] = np.where(total[..., None] > 0, mix, tn)
                 weights[m][off:off + b] = total
-        n = n_all if frames is None else min(frames, n_all)
+        return channels, amps, pelvis, yaw, targets, weights
 
-        # Gait oscillations, in phase with the actual landings.
+    def _controls(self, channels, amps, pelvis, yaw, targets, weights) -> tuple[Controls, np.ndarray]:
+        """Controls of every frame, with the gait oscillations in phase with the actual landings;
+        and the pelvis [n, 3] swayed and bobbing (its height is fitted to the legs next)."""
+        n_all = self.n
         a = gait_phase(self.plants, n_all)
         lands = sorted(p.land for side in self.plants for p in side[1:])
         half = 0.5 * (np.median(np.diff(lands)) if len(lands) > 1 else 15.0)
@@ -134,12 +155,16 @@ class Timeline:
         c.roll = c.roll + amps["roll"] * a_mid
         for m in ARM_MODES:
             c.arm_target[m], c.arm_weight[m] = targets[m], np.clip(weights[m], 0.0, 1.0)
+        return c, pelvis
 
-        # The pelvis never goes higher than the planted legs reach; then the feet; then check the
-        # swing feet too (a long last step), lower once more where needed, and re-solve the feet.
+    def _fit_legs(self, c: Controls, pelvis: np.ndarray) -> np.ndarray:
+        """Set the pelvis and the feet of `c`. The pelvis never goes higher than the planted legs
+        reach; then the feet; then check the swing feet too (a long last step), lower once more
+        where needed, and re-solve the feet. Returns the foot state [n, 2] (FLAT, TOE, ...)."""
+        body = self.body
         surface = self.scene.surface_height
         obstacles = self.scene.boxes[~np.isin(self.scene.kind, WALKABLE + (CEILING,))]
-        z = lower_to_limit(pelvis[:, 2], pelvis_height_limit(body, self.plants, pelvis[:, :2], c.yaw, n_all))
+        z = lower_to_limit(pelvis[:, 2], pelvis_height_limit(body, self.plants, pelvis[:, :2], c.yaw, self.n))
         for it in range(3):
             c.pelvis = np.concatenate([pelvis[:, :2], z[:, None]], 1)
             hips = hip_positions(body, c)
@@ -154,10 +179,12 @@ class Timeline:
             horiz2 = np.sum(v[..., :2] ** 2, -1)
             need = np.where(d > reach, v[..., 2] - np.sqrt(np.maximum(reach ** 2 - horiz2, 0.0)), 0.0)
             z = lower_to_limit(z, z - need.max(1), margin=0.0)
-        x = solve_pose(body, c)
-        x = _keep_hands_out(body, c, x, self.scene, self._hand_contacts())
+        return state
 
-        # Contact ground truth: planted feet, the seat under a sitter, hands on their surface.
+    def _contacts(self, x: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Contact ground truth: planted feet, the seat under a sitter, hands on their surface.
+        Returns (contact [n, 22] bool, where [n, 22, 3] the touched point)."""
+        n_all = self.n
         contact = np.zeros((n_all, 22), bool)
         where = np.zeros((n_all, 22, 3))
         ground = np.zeros((n_all, 2))
@@ -187,13 +214,7 @@ class Timeline:
         for side in range(2):
             contact[:, WRIST[side]] = hands[:, side]
             where[:, WRIST[side]] = hand_pts[:, side]
-        tag = np.concatenate([s.tag for _, s, _ in self.segments])
-        keep = slice(0, n)
-        c_cut = Controls.zeros(n)
-        for k, v in c.arrays():
-            c_cut.set(k, v[keep])
-        return Motion(joints=x[keep], controls=c_cut, foot_state=state[keep], contact_xyz=where[keep],
-                      contact=contact[keep], tag=tag[keep], plants=self.plants)
+        return contact, where
 
 
 def _push_out(p, lo, hi, margin):
