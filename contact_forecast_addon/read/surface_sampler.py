@@ -28,13 +28,6 @@ class SphereSurfaceSampler:
         self.rng = rng
         self.max_rounds = max_rounds
         self._chunks: list[tuple[np.ndarray, float]] = []   # (points [k, 3], area inside the sphere)
-        self.triangles_seen = 0
-        self.triangles_near = 0
-
-    def add_triangles(self, v0: np.ndarray, v1: np.ndarray, v2: np.ndarray) -> None:
-        """Triangles given by their corners [F, 3] each (world space)."""
-        for s in range(0, len(v0), CHUNK_TRIANGLES):
-            self._add_chunk(v0[s:s + CHUNK_TRIANGLES], v1[s:s + CHUNK_TRIANGLES], v2[s:s + CHUNK_TRIANGLES])
 
     def add_mesh(self, vertices: np.ndarray, triangles: np.ndarray) -> None:
         """vertices [V, 3] (world space), triangles [F, 3] vertex indices."""
@@ -43,7 +36,6 @@ class SphereSurfaceSampler:
             self._add_chunk(vertices[tri[:, 0]], vertices[tri[:, 1]], vertices[tri[:, 2]])
 
     def _add_chunk(self, v0, v1, v2) -> None:
-        self.triangles_seen += len(v0)
         c, r = self.center, self.radius
         lo = np.minimum(np.minimum(v0, v1), v2)
         hi = np.maximum(np.maximum(v0, v1), v2)
@@ -70,7 +62,6 @@ class SphereSurfaceSampler:
         tri_area = 0.5 * twice_area
         if not len(v0):
             return
-        self.triangles_near += len(v0)
         disc_area = np.pi * disc_r2
         use_disc = disc_area < tri_area
         region = np.where(use_disc, disc_area, tri_area)

@@ -164,9 +164,6 @@ class ResolvedJointMap:
     def skeleton(self) -> Skeleton:
         return SMPLX22
 
-    def bone_of(self, joint: str) -> str | None:
-        return self.bones.get(joint)
-
     def spine_fractions(self) -> np.ndarray:
         """[5] fractions of pelvis, spine1, spine2, spine3, neck along the rig's spine chain."""
         return _model_spine_fractions(self)

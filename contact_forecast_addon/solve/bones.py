@@ -79,7 +79,6 @@ class DrivePlan:
     location_bone: int           # the bone translated to place the pelvis
     target_bones: list           # bones with a target head position
     target_weights: np.ndarray   # [len(target_bones), J]: target heads = weights @ joints
-    joint_bones: dict            # joint name -> bone index (one-to-one joints)
     limbs: list = field(default_factory=list)   # (contact joint index, upper, lower, end bone, effector bone)
 
     def targets(self, joints: np.ndarray) -> np.ndarray:
@@ -155,7 +154,7 @@ def build_drive_plan(jmap: ResolvedJointMap, rig: RigArrays, rig_name: str = "th
         limbs.append((sk.index(contact), jb[upper], jb[lower], jb[end], effector))
     return DrivePlan(rig=rig, driven=driven, leaves=leaves, keyed=_topological(rig, keyed),
                      root_bone=root, location_bone=location, target_bones=target_bones,
-                     target_weights=target_weights, joint_bones=jb, limbs=limbs)
+                     target_weights=target_weights, limbs=limbs)
 
 
 # -- the solve --------------------------------------------------------------------------------------------
