@@ -17,10 +17,11 @@ import numpy as np
 from .character import Body
 from .feet import minimum_jerk, smoothstep
 from .kinematics import ARM_MODES, Controls, solve_pose
-from .locomotion import Gait, Segment, Stance, walk
+from .locomotion import Gait, Segment, Stance
 from .paths import FPS
 from .scenes import Scene, points_in_boxes
 from .timeline import TAG
+from .walking import walk
 
 
 def standing_channels(gait: Gait, n: int) -> tuple[dict, dict]:

@@ -12,11 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .activities import stance_at, try_activity
 from .character import sample_body
 from .layout import generate_scene
 from .locomotion import sample_gait
 from .scenes import FURNITURE, KIND_NAMES, Scene, Seat, points_in_boxes, surface_height
-from .story import stance_at, try_activity
 from .timeline import TAG, Timeline
 
 
