@@ -4,10 +4,12 @@ From this one table come the `ForecastSettings` dataclass of the Python API, the
 properties, the Forecast panel's properties (scene.contact_forecast) and the batch command's arguments.
 A value of 0 (or "") means "the weights' or the preferences' own value" wherever the table says so.
 
-Plain Python with no imports from the add-on or bpy: the batch command loads this file on its own.
+Plain Python that imports nothing of the add-on and no bpy (bpy is passed in where properties are made),
+so the batch command's argument parser uses it outside Blender.
 """
 from __future__ import annotations
 
+import argparse
 import dataclasses
 from dataclasses import dataclass
 
@@ -151,10 +153,10 @@ def add_arguments(parser) -> None:
 
 def _ranged(setting: Setting, kind):
     def parse(text):
-        value = kind(text)
-        if (setting.minimum is not None and value < setting.minimum) or (
-                setting.maximum is not None and value > setting.maximum):
-            raise ValueError(text)
+        value = kind(text)              # a ValueError: argparse says "invalid <type> value"
+        low, high = setting.minimum, setting.maximum
+        if (low is not None and value < low) or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"{text!r} is outside {low:g} to {high:g}")
         return value
     parse.__name__ = kind.__name__      # argparse names the type in its error message
     return parse

@@ -13,7 +13,7 @@ from blender_env import REPO_ROOT
 SOURCE_ROOTS = ("contact_forecast_addon", "model", "tests")
 MAX_LINES = 400
 API_MAX_LINES = 300
-OWN_TOP_LEVEL = {"model", "contact_forecast_addon", "addon_source", "blender_env", "blender_scenes",
+OWN_TOP_LEVEL = {"model", "contact_forecast_addon", "addon_source", "batch_runs", "blender_env", "blender_scenes",
                  "build_extension", "forecast_rigs", "solve_rigs"}
 
 

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import pytest
-from batch_runs import run_batch, save_scene
 
 import blender_scenes as bs
+from batch_runs import run_batch, save_scene
 
 
 @pytest.fixture(scope="session")

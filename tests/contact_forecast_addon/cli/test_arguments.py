@@ -5,9 +5,9 @@ from __future__ import annotations
 import os
 
 import pytest
-from batch_runs import run_batch
 
 import blender_env
+from batch_runs import run_batch
 from contact_forecast_addon.cli import arguments
 from contact_forecast_addon.cli.problems import UsageError
 

@@ -7,7 +7,6 @@ import subprocess
 import sys
 
 from batch_runs import run_batch
-
 from contact_forecast_addon.cli.blender_setup import isolate_user_resources
 
 

@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 from batch_runs import run_batch
-
 from blender_env import REPO_ROOT
 
 

@@ -6,6 +6,7 @@ import struct
 from pathlib import Path
 
 import numpy as np
+
 from batch_runs import last_key, run_batch, saved_keys, saved_objects
 
 
