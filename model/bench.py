@@ -74,7 +74,9 @@ def run_one(config: str, num_points: int, repeats: int, threads: int) -> dict:
         for k, v in out.timings.items():
             steps[k].append(v)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    count = lambda m: sum(p.numel() for p in m.parameters())
+
+    def count(m):
+        return sum(p.numel() for p in m.parameters())
     return {
         "config": config, "num_points": num_points, "threads": threads, "repeats": repeats,
         "median_ms": 1000 * statistics.median(totals),
@@ -94,7 +96,8 @@ def _print(r: dict) -> None:
         print(f"    block {k:<28} {v:8.2f} ms")
     p = r["params"]
     print(f"parameters            contact {p['contact_net']:,}   motion {p['motion_net']:,}")
-    print(f"peak memory (RSS)     {r['peak_rss_mb']:9.0f} MB  (+{r['peak_rss_increase_mb']:.0f} MB during the forecasts)")
+    print(f"peak memory (RSS)     {r['peak_rss_mb']:9.0f} MB  "
+          f"(+{r['peak_rss_increase_mb']:.0f} MB during the forecasts)")
 
 
 def main(argv=None) -> None:

@@ -84,7 +84,7 @@ def contact_quality(pred_maps, pred_points, true_maps, labels, label_xyz, eps) -
     (tp/fp/fn) and against the same rule applied to the true future maps (map_tp/map_fp/map_fn)."""
     flag = pred_maps.max(axis=-1) > eps
     true_flag = true_maps.max(axis=-1) > eps
-    tp = float((flag & labels).sum()); fp = float((flag & ~labels).sum()); fn = float((~flag & labels).sum())
+    tp, fp, fn = float((flag & labels).sum()), float((flag & ~labels).sum()), float((~flag & labels).sum())
     both = flag & labels
     err = np.linalg.norm(pred_points[..., :3] - label_xyz, axis=-1)[both] * 1000
     return {"tp": tp, "fp": fp, "fn": fn, "point_err_mm": err.tolist(),
@@ -221,13 +221,16 @@ def markdown(res: dict) -> str:
         out += ["", f"### {tag} ({rows['windows']} windows)", ""] + table(rows)
     if res["contact_quality"]:
         out += ["", "## Contact quality (future frames, against the generator's labels)", "",
-                "| predictor | precision | recall | F1 | F1 vs true-map flags | contact-point error (mm) | future map MSE |",
+                "| predictor | precision | recall | F1 | F1 vs true-map flags | contact-point error (mm) "
+                "| future map MSE |",
                 "|---|---|---|---|---|---|---|"]
         for k, q in res["contact_quality"].items():
-            out.append(f"| {k} | {q['precision']:.3f} | {q['recall']:.3f} | {q['f1']:.3f} | {q['f1_vs_true_map_flags']:.3f} | "
+            out.append(f"| {k} | {q['precision']:.3f} | {q['recall']:.3f} | {q['f1']:.3f} | "
+                       f"{q['f1_vs_true_map_flags']:.3f} | "
                        f"{q['contact_point_error_mm']:.1f} | {q['future_map_mse']:.5f} |")
     out += ["", "## Physical plausibility of the predicted motion", "",
-            "| method | stance slide mean (mm/frame) | p95 | depth below surface mean (mm) | max | frames > 2 cm deep (%) |",
+            "| method | stance slide mean (mm/frame) | p95 | depth below surface mean (mm) | max "
+            "| frames > 2 cm deep (%) |",
             "|---|---|---|---|---|---|"]
     for name, p in res["plausibility"].items():
         out.append(f"| {name} | {p['stance_slide_mm_per_frame_mean']:.2f} | {p['stance_slide_mm_per_frame_p95']:.2f} | "
@@ -246,7 +249,9 @@ def plot(res: dict, path: Path, fps: float = 30.0) -> None:
         axes[0].plot(t, per["path"], label=name)
         axes[1].plot(t, per["pose"], label=name)
     for ax, title in zip(axes, ("path error (mm)", "pose error (mm)")):
-        ax.set_xlabel("horizon (s)"); ax.set_title(title); ax.grid(alpha=0.3)
+        ax.set_xlabel("horizon (s)")
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -191,7 +191,8 @@ def main(argv=None) -> None:
         if before != recipe(args):
             changed = ", ".join(f"--{k.replace('_', '-')} {before.get(k)!r} -> {getattr(args, k)!r}"
                                 for k in RECIPE if before and before.get(k) != getattr(args, k))
-            sys.exit(f"{out / name} was trained with other settings ({changed or 'from before recipes were recorded'}); "
+            why = changed or "from before recipes were recorded"
+            sys.exit(f"{out / name} was trained with other settings ({why}); "
                      "resume it with the same ones, or train into another --out")
         load_state(net, tensors, out / f"{name}.safetensors")
         opt.load_state_dict(state["optimizer"])
