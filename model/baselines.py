@@ -1,4 +1,4 @@
-"""Deterministic baselines behind the forecaster's interface (PEERS.md §4).
+"""Deterministic baselines behind the forecaster's interface (docs/method.md §7).
 
 They predict joints only; their contact maps and points are those of the predicted joints against
 the scene (for zero velocity: the last past contact map repeated, the stage-1 baseline).

@@ -16,7 +16,7 @@ if TYPE_CHECKING:
     import torch
 
 # exp(-80) is still a normal float; below that, contact values are zero for every purpose, and
-# exp of arguments that underflow into denormals is ~15x slower on CPU (DESIGN.md, performance).
+# exp of arguments that underflow into denormals is ~15x slower on CPU (docs/method.md §9).
 _MIN_EXPONENT = -80.0
 
 
@@ -63,7 +63,7 @@ def contact_points(maps: torch.Tensor, points: torch.Tensor, eps: float) -> torc
     """Contact points from contact maps: the argmax scene point per frame and joint.
 
     maps: [B, F, J, N]; points: [B, N, 3]. Returns [B, F, J, 4] = [q_x, q_y, q_z, flag], with
-    q = 0 where the largest value does not exceed eps (METHOD.md §4.1).
+    q = 0 where the largest value does not exceed eps (docs/method.md §3).
     """
     import torch
 

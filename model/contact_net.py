@@ -1,4 +1,4 @@
-"""Stage 1: contact prediction (paper §3.2, eq. 3-7; METHOD.md §2).
+"""Stage 1: contact prediction (paper §3.2, eq. 3-7; docs/method.md §5).
 
 The past contact maps are padded with their last frame and turned into L DCT coefficients per
 joint and scene point. A PVCNN++ over [xyz, coefficients] per point, with a GRU code of the past
@@ -17,7 +17,7 @@ from .dct import dct_matrix, dct_of_padded, idct_matrix
 from .layers import init_small
 from .pvcnn import FeaturePropagation, FPSpec, SASpec, SetAbstraction
 
-# The authors' blocks (cfg/gta_stage1_PVCNN2_DCT_CONT.yml; METHOD.md §2.3 table): 15.23M params.
+# The authors' blocks (their stage-1 config; docs/method.md §5): 15.23M params.
 PAPER_SA_BLOCKS: tuple[SASpec, ...] = (
     ((64, 2, 32), (1024, 0.1, 32, (64, 128))),
     ((128, 2, 16), (256, 0.2, 32, (128, 128))),
@@ -31,7 +31,7 @@ PAPER_FP_BLOCKS: tuple[FPSpec, ...] = (
     ((128, 128, 64), (64, 1, 32)),
 )
 
-# CPU inference inside Blender (METHOD.md §7: the dense Conv3d layers dominate). Three levels,
+# CPU inference inside Blender (docs/method.md §9: the dense Conv3d layers dominate). Three levels,
 # N -> 256 -> 64 -> 16 centres (FPS is sequential: 336 steps in all); voxel grids of 8, and 16
 # only on the final 32-channel level, where the maps need the detail; no PVConv at 64 points,
 # whose R=8 context SA2 already gives. 1.31M parameters; ~75 ms at N = 5000 on 2 CPU threads.
@@ -201,7 +201,7 @@ class ContactNet(nn.Module):
 def contact_loss(pred: torch.Tensor, target: torch.Tensor, peak_weight: float = 0.0) -> torch.Tensor:
     """Eq. 7: squared error, averaged over the (P+T)*J*N entries and the batch.
 
-    pred, target: [B, P+T, J, N]. A mean, not the authors' sum (METHOD.md §2.4, §6 #4).
+    pred, target: [B, P+T, J, N]. A mean, not the authors' sum (docs/method.md §8).
     peak_weight > 0 adds the squared error of each joint's largest map value per frame (averaged
     over B*(P+T)*J), the value a contact flag is decided on: a mean over N points lets an uncertain
     future flatten the peak below the flag threshold at little cost, the peak term does not.

@@ -1,4 +1,4 @@
-"""Discrete cosine transform along time (paper eq. 3-5; METHOD.md §2.2, §3).
+"""Discrete cosine transform along time (paper eq. 3-5; docs/method.md §4).
 
 The orthonormal DCT-II over the whole P+T window, applied as a left matrix multiply along time.
 Past sequences are padded by repeating their last frame T times before the transform.

@@ -172,7 +172,8 @@ def evaluate(dataset, methods: dict, skeleton, batch_size: int = 8, tags: tuple[
 
 
 def acceptance(res: dict) -> list[tuple[str, bool, str]]:
-    """The training issue's acceptance criteria on these results: (criterion, holds, the figures)."""
+    """The shipped weights' acceptance criteria (model/weights/MODEL_CARD.md) on these results:
+    (criterion, holds, the figures)."""
     o, out = res["overall"], []
 
     def get(name, kind, col):

@@ -1,4 +1,4 @@
-"""The two-stage forecaster: numpy in, numpy out (paper §3; DESIGN.md, data flow step 3).
+"""The two-stage forecaster: numpy in, numpy out (paper §3; docs/method.md §1).
 
 Past joints [P, J, 3] and scene points [N, 3] in world space (metres, Z up) go in; future joints
 [T, J, 3], contact maps [T, J, N] and contact points [T, J, 4] in world space come out. Everything

@@ -1,4 +1,4 @@
-"""The paper's metrics (METHOD.md §5): path error and pose error, in mm.
+"""The paper's metrics (docs/method.md §7): path error and pose error, in mm.
 
 Path error: L2 error of the root joint. Pose error: mean L2 error of the other joints, each
 relative to its own frame's root. Reported at 0.5/1.0/1.5/2.0 s (future frames 15/30/45/60, 0-based

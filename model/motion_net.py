@@ -1,4 +1,4 @@
-"""Stage 2: the motion network (paper §3.3, eq. 8-13; METHOD.md §4).
+"""Stage 2: the motion network (paper §3.3, eq. 8-13; docs/method.md §6).
 
 A GRU encodes the past poses; a DCT-residual MLP predicts the root path from the DCT of the padded
 past root, the past code and a GRU code of the future contact points; a per-frame decoder predicts
@@ -132,7 +132,7 @@ class MotionNet(nn.Module):
             hi = self.out_gru(self.out_enc(torch.cat(parts, dim=1)), hx)
             y = y_prev + self.out_mlp(hi)
             # The root slot is not supervised: feed back the predicted root path instead of letting
-            # it drift through unsupervised residuals (METHOD.md §6, #19).
+            # it drift through unsupervised residuals (docs/method.md §8).
             y = torch.cat([y[:, :r.start], root_path[:, cfg.past + i], y[:, r.stop:]], dim=1)
             out.append(y)
             y_prev = y

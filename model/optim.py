@@ -1,6 +1,6 @@
 """The optimiser both stages train with.
 
-The authors use Adam with coupled L2 weight decay 1e-3 on *summed* losses (METHOD.md §2.4): next
+The authors use Adam with coupled L2 weight decay 1e-3 on *summed* losses (docs/method.md §8): next
 to a gradient summed over ~10^7 map entries, a 1e-3·w term is negligible, so in effect there is no
 regularisation. Our losses are means (paper eq. 7, 10-13), whose gradients are ~10^7 times smaller:
 the same coupled 1e-3 would then dominate the gradient and, through Adam's normalisation, pull the
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import torch
 
-# The paper's learning rates (§4.1): contact network 5e-4, motion network 1e-3.
+# The paper's learning rates (paper §4.1): contact network 5e-4, motion network 1e-3.
 LEARNING_RATES = {"contact": 5e-4, "motion": 1e-3}
 WEIGHT_DECAY = 1e-4
 

@@ -1,4 +1,4 @@
-"""Point-voxel operators of PVCNN / PointNet++ in pure PyTorch (METHOD.md §2.3).
+"""Point-voxel operators of PVCNN / PointNet++ in pure PyTorch (docs/method.md §5).
 
 The reference code needs compiled CUDA kernels; these are gather / scatter_add versions with the
 same semantics, so the same weights run on CPU, CUDA and Apple MPS. Nothing here uses float64

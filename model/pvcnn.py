@@ -1,9 +1,9 @@
 """PVCNN++ building blocks: shared MLPs, PVConv, set abstraction, feature propagation.
 
 The modules of mit-han-lab/pvcnn, written anew on the pure-torch operators of `model.pointops`
-(METHOD.md §2.3). Points are channel-first: features [B, C, N], coords [B, 3, N] in metres.
+(docs/method.md §5). Points are channel-first: features [B, C, N], coords [B, 3, N] in metres.
 
-Block specs are plain tuples, as in the authors' yml (METHOD.md "SA/FP block tuple semantics"):
+Block specs are plain tuples, as in the authors' yml (docs/method.md §5):
 - conv spec `(C_conv, n_conv, R)`: n_conv PVConv blocks, each in -> C_conv at voxel resolution R;
   None (or an empty tuple) means no PVConv;
 - SA spec `(conv spec, (M_centers, radius_m, K_neighbors, (mlp channels...)))`;

@@ -56,7 +56,7 @@ SMPLX22 = Skeleton(
     root=0,
 )
 
-# Order and bones from GTA-IM's LIMBS (METHOD.md §1.1); the tree is re-rooted at spine4.
+# Order and bones from GTA-IM's LIMBS (docs/method.md §2); the tree is re-rooted at spine4.
 GTAIM21 = Skeleton(
     name="gtaim21",
     joints=("head", "neck", "right_clavicle", "right_shoulder", "right_elbow", "right_wrist",
@@ -78,7 +78,7 @@ def get_skeleton(name: str) -> Skeleton:
 
 
 def to_model_pose(joints, root: int):
-    """The representation both networks read (METHOD.md §1.2).
+    """The representation both networks read (docs/method.md §2).
 
     joints: [..., F, J, 3] positions (metres). Returns [..., F, J*3]: the root slot keeps the
     global root position, every other joint is relative to the root of the same frame.

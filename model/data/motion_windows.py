@@ -1,4 +1,4 @@
-"""Stage 2's training items, computed once per run (METHOD.md §4).
+"""Stage 2's training items, computed once per run (docs/method.md §6).
 
 Stage 2 reads, per window, the joints and the future contact points: the true ones (the nearest
 sampled scene point, flagged within the contact distance) and, for the mixed-contact recipe, stage

@@ -16,7 +16,7 @@ Our sequence files (.npz, written by `save_sequence`, e.g. by `python -m model.d
     solid_boxes          [K, 6] float32      the scene's solids (xmin, ymin, zmin, xmax, ymax, zmax)
     solid_kinds          [K] int8            index into model.world.scenes.KIND_NAMES
 
-GTA-IM, as processed by the reference code (METHOD.md §1.1): `<recording>_r<room:03d>_sf<k>.npz`
+GTA-IM, as processed by the reference code (docs/method.md §2): `<recording>_r<room:03d>_sf<k>.npz`
 with `joints` [fn, 21, 3] float64 (the whole recording), `scene_points` [M, 3] (the 2 cm cloud of
 chunk k), `scene_colors`, `room`. `load_sequence` reads one; `load_gtaim` reads a folder with the
 paper's room split (train r001 r002 r003 r006, test r010 r011 r013), every file (not the

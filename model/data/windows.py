@@ -1,4 +1,4 @@
-"""The window dataset of the paper (METHOD.md §1.2), for synthetic, GTA-IM and PROX sequences.
+"""The window dataset of the paper (docs/method.md §2), for synthetic, GTA-IM and PROX sequences.
 
 Each item is a 90-frame window (P = 30 observed + T = 60 future, 30 fps) starting every `stride`
 frames, with the scene cropped to a 3D ball of `radius` around the root at the last observed
@@ -141,7 +141,7 @@ class WindowDataset(torch.utils.data.Dataset):
         n = len(crop)
         if n >= self.num_points:
             pick = crop[rng.choice(n, self.num_points, replace=False)]
-        else:              # all of them, topped up with repeats (METHOD.md §1.2)
+        else:              # all of them, topped up with repeats (docs/method.md §2)
             pick = np.concatenate([crop, crop[rng.integers(0, n, self.num_points - n)]])
             pick = pick[rng.permutation(len(pick))]
         points = cloud[pick].astype(np.float64) - origin

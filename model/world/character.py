@@ -4,7 +4,7 @@ A `Body` holds what the pose solver needs: the rest offsets of the rigid (FK) jo
 lengths that two-bone IK keeps exact, and the foot geometry that planted feet rest on.
 
 Body frame: x forward, y left, z up, metres. Side index 0 = left, 1 = right.
-Variety (issue §2): stature 1.5-1.95 m, +-5 % per segment group, every joint placement jittered by
+Variety (docs/method.md §10): stature 1.5-1.95 m, +-5 % per segment group, every joint placement jittered by
 2-3 cm (mirrored left/right, as a rig would be), then rescaled so the stature is exact.
 """
 from __future__ import annotations
