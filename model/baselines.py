@@ -86,5 +86,3 @@ class DampedConstantVelocity(ConstantVelocity):
         tau = self.tau * self.fps                                          # in frames
         return tau * (1.0 - np.exp(-t / tau))
 
-
-BASELINES = {c.name: c for c in (ZeroVelocity, ConstantVelocity, DampedConstantVelocity)}

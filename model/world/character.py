@@ -40,7 +40,6 @@ _TEMPLATE = {
     "left_shoulder": (-0.01, 0.10, 0.02), "left_elbow": (0.0, 0.0, -0.28),
     "left_wrist": (0.0, 0.0, -0.26),
 }
-_ANKLE_HEIGHT = 0.08        # ankle joint above the sole of a flat foot
 _HEAD_TOP = 0.145           # crown above the head joint
 _HEEL_BACK = 0.055          # heel behind the ankle
 _TOE_TIP = 0.06             # toe tip ahead of the foot joint

@@ -38,10 +38,6 @@ class Flight:
     upper: int
 
     @property
-    def z1(self) -> float:
-        return self.z0 + self.risers * self.rise
-
-    @property
     def length(self) -> float:
         return (self.risers - 1) * self.run
 

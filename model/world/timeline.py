@@ -24,10 +24,6 @@ from .scenes import CEILING, WALKABLE, Scene
 
 TAGS = ("idle", "walk", "stairs", "sit", "step_up", "touch")
 TAG = {name: i for i, name in enumerate(TAGS)}
-UPPER = ("pitch", "roll", "spine_pitch", "spine_roll", "spine_twist", "head_yaw", "head_pitch",
-         "arm_flex", "arm_abduct", "elbow_flex")
-
-
 @dataclass
 class Motion:
     """A solved sequence."""
