@@ -1,8 +1,6 @@
 """The version-aware keying helper of the installed add-on: bulk keys, cuts that keep the past."""
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -89,7 +87,7 @@ def test_keys_go_through_the_assigned_slot_and_animate_the_object(blender, blend
         assert keying.assigned_slot_identifier(obj) == "OBProp"
 
 
-def test_bulk_keying_is_fast(blender, blender_scene, keying):
+def test_bulk_keying_writes_every_key_of_many_channels(blender, blender_scene, keying):
     bpy = blender.bpy
     obj = bpy.data.objects.new("Prop", None)
     bpy.context.scene.collection.objects.link(obj)
@@ -97,8 +95,11 @@ def test_bulk_keying_is_fast(blender, blender_scene, keying):
     keying.assign_action(obj, action)
     bag = keying.channelbag(obj, action)
     frames = np.arange(1, 1001.0)
-    t0 = time.perf_counter()
     for c in range(200):                                 # 50 bones × 4 quaternion channels
         fc = keying.ensure_fcurve(bag, f'["channel_{c}"]', 0, "group")
         keying.add_keys(fc, frames, np.sin(frames * 0.01 * (c + 1)))
-    assert time.perf_counter() - t0 < 2.0
+    # (its speed against keyframe_insert is what `make bench` measures)
+    assert len(bag.fcurves) == 200
+    last = keying.find_fcurve(bag, '["channel_199"]', 0)
+    assert np.array_equal(keying.key_frames(last), frames)
+    assert last.evaluate(500.0) == pytest.approx(np.sin(500.0 * 0.01 * 200), abs=1e-5)

@@ -1,7 +1,6 @@
 """Scene sampling on the installed add-on: surfaces, radius, the character left out, instances, scale."""
 from __future__ import annotations
 
-import time
 import tracemalloc
 
 import numpy as np
@@ -111,7 +110,7 @@ def test_non_uniform_object_scale_is_sampled_by_world_area(blender, blender_scen
     assert (s.points[:, 0] < 0).mean() == pytest.approx(0.75, abs=0.02)
 
 
-def test_millions_of_triangles_stay_fast_and_bounded_in_memory(blender, blender_scene):
+def test_millions_of_triangles_stay_bounded_in_memory(blender, blender_scene):
     bpy = blender.bpy
     rig = bs.build_rig(bpy)
     near = bs.add_floor(bpy, size=6.0, name="NearTerrain", subdivisions=400)     # 320k triangles, near
@@ -124,16 +123,13 @@ def test_millions_of_triangles_stay_fast_and_bounded_in_memory(blender, blender_
     assert tris > 1_000_000
     sample(blender, rig, (0, 0, 0.95), count=100)                                # evaluate once
 
-    t0 = time.perf_counter()
-    s = sample(blender, rig, (0, 0, 0.95), count=5000)
-    seconds = time.perf_counter() - t0
-    tracemalloc.start()                      # (tracing slows numpy down: measured in a second run)
+    s = sample(blender, rig, (0, 0, 0.95), count=5000)      # (its speed is what `make bench` measures)
+    tracemalloc.start()
     sample(blender, rig, (0, 0, 0.95), count=5000)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
 
     assert s.points.shape == (5000, 3) and s.objects == ["NearTerrain"]
-    assert seconds < 3.0
     # bounded by one mesh's arrays and a chunk of triangles, not by the scene (float32 xyz of
     # 1.3M triangles' corners alone would be 46 MB)
     assert peak < 200e6
