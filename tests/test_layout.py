@@ -3,7 +3,9 @@ add-on, modules stay readable in one sitting, and what the code cites is in the 
 from __future__ import annotations
 
 import ast
+import io
 import re
+import tokenize
 from pathlib import Path
 
 import pytest
@@ -92,10 +94,20 @@ def test_the_api_is_a_facade():
 CITED = re.compile(r"(?<![\w/.-])((?:[\w.-]+/)*[\w.-]+\.md)\b")
 
 
+def prose(path: Path) -> str:
+    """The docstrings and comments of a module: where the code cites documents."""
+    text = path.read_text()
+    tree = ast.parse(text, str(path))
+    parts = [ast.get_docstring(n) or "" for n in ast.walk(tree)
+             if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))]
+    parts += [t.string for t in tokenize.generate_tokens(io.StringIO(text).readline) if t.type == tokenize.COMMENT]
+    return "\n".join(parts)
+
+
 def test_the_code_cites_only_documents_in_the_repository():
     missing = {}
-    for path in python_files("contact_forecast_addon", "model"):
-        for name in CITED.findall(path.read_text()):
+    for path in python_files(*SOURCE_ROOTS):
+        for name in CITED.findall(prose(path)):
             if not any((base / name).exists() for base in (REPO_ROOT, path.parent, REPO_ROOT / "docs")):
                 missing.setdefault(relative(path), []).append(name)
     assert missing == {}

@@ -1,4 +1,4 @@
-"""Stage 1, the contact network (paper §3.2, eq. 3-7; METHOD.md §2, §7)."""
+"""Stage 1, the contact network (paper §3.2, eq. 3-7; docs/method.md §5)."""
 import json
 
 import numpy as np

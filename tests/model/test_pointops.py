@@ -1,4 +1,4 @@
-"""Point-voxel operators against brute-force numpy references (METHOD.md §2.3)."""
+"""Point-voxel operators against brute-force numpy references (docs/method.md §5)."""
 import numpy as np
 import pytest
 import torch
