@@ -122,6 +122,53 @@ def checkpoint_meta(args, cfg, skeleton, epoch, steps, contact: ContactSpec) -> 
                                  "recipe": recipe(args)})
 
 
+def training_items(args, d: Distributed, out: Path, contact: ContactSpec):
+    """The stage's training set: the windows of the train split, and for stage 2 each window's contact
+    points (true ones, or a mix with stage 1's), found once and cached in the run folder."""
+    stage1, stage1_id = None, ""
+    if args.stage == "motion" and args.contacts == "mix" and not args.no_contact:
+        if not args.contact_weights:
+            sys.exit("--contacts mix needs --contact-weights (the stage-1 checkpoint)")
+        tensors, c_meta = read_checkpoint(args.contact_weights)
+        stage1 = ContactNet(ContactNetConfig.from_dict(c_meta.config))
+        load_state(stage1, tensors, args.contact_weights)
+        stage1_id = file_digest(args.contact_weights)
+    windows = WindowDataset(load_synthetic(args.data, "train"), num_points=args.num_points, radius=contact.radius,
+                            stride=args.stride, train=args.stage == "contact", seed=args.seed)
+    if args.stage == "contact":
+        return windows
+    return MotionWindows(windows, use_contact=not args.no_contact, stage1=stage1, stage1_id=stage1_id,
+                         mix=args.mix_fraction if stage1 is not None else 0.0, contact=contact, seed=args.seed,
+                         cache=out / "motion_windows.pt" if d.main and not args.no_contact else None,
+                         device=d.device, log=(lambda m: print(m, flush=True)) if d.main else (lambda *_: None))
+
+
+def resume_state(args, out: Path, name: str, net, opt, sched, per_epoch: int, main: bool) -> tuple[int, int, int]:
+    """(epoch, batches done in it, steps) to continue from: a run folder's last checkpoint with --resume
+    (refused when it was trained with another recipe), else the start."""
+    state_path = out / f"{name}_state.pt"
+    if not (args.resume and state_path.exists()):
+        return 0, 0, 0
+    state = torch.load(state_path, map_location="cpu", weights_only=True)
+    tensors, saved = read_checkpoint(out / f"{name}.safetensors")
+    before = saved.extra.get("recipe")
+    if before != recipe(args):
+        changed = ", ".join(f"--{k.replace('_', '-')} {before.get(k)!r} -> {getattr(args, k)!r}"
+                            for k in RECIPE if before and before.get(k) != getattr(args, k))
+        why = changed or "from before recipes were recorded"
+        sys.exit(f"{out / name} was trained with other settings ({why}); "
+                 "resume it with the same ones, or train into another --out")
+    load_state(net, tensors, out / f"{name}.safetensors")
+    opt.load_state_dict(state["optimizer"])
+    sched.load_state_dict(state["scheduler"])
+    start_epoch, skip, steps = int(state["epoch"]), int(state["batch"]), int(state["steps"])
+    if skip >= per_epoch:
+        start_epoch, skip = start_epoch + 1, 0
+    if main:
+        print(f"resumed {name} at epoch {start_epoch + 1}, batch {skip} ({steps} steps)")
+    return start_epoch, skip, steps
+
+
 def main(argv=None) -> None:
     args = parse_args(argv)
     d = Distributed()
@@ -134,24 +181,7 @@ def main(argv=None) -> None:
         out.mkdir(parents=True, exist_ok=True)
 
     contact = run_contact_spec(args)
-    stage1, stage1_id = None, ""
-    if args.stage == "motion" and args.contacts == "mix" and not args.no_contact:
-        if not args.contact_weights:
-            sys.exit("--contacts mix needs --contact-weights (the stage-1 checkpoint)")
-        tensors, c_meta = read_checkpoint(args.contact_weights)
-        stage1 = ContactNet(ContactNetConfig.from_dict(c_meta.config))
-        load_state(stage1, tensors, args.contact_weights)
-        stage1_id = file_digest(args.contact_weights)
-    windows = WindowDataset(load_synthetic(args.data, "train"), num_points=args.num_points, radius=contact.radius,
-                            stride=args.stride, train=args.stage == "contact", seed=args.seed)
-    if args.stage == "contact":
-        dataset = windows
-    else:
-        # Stage 2's items carry their contact points, found once (cached in the run folder).
-        dataset = MotionWindows(windows, use_contact=not args.no_contact, stage1=stage1, stage1_id=stage1_id,
-                                mix=args.mix_fraction if stage1 is not None else 0.0, contact=contact, seed=args.seed,
-                                cache=out / "motion_windows.pt" if d.main and not args.no_contact else None,
-                                device=d.device, log=(lambda m: print(m, flush=True)) if d.main else (lambda *_: None))
+    dataset = training_items(args, d, out, contact)
     skeleton = dataset.skeleton
     if args.batch_size % d.world:
         sys.exit(f"--batch-size {args.batch_size} must be divisible by the {d.world} processes")
@@ -182,26 +212,8 @@ def main(argv=None) -> None:
     amp = d.device.type == "cuda"
     scaler = torch.amp.GradScaler("cuda", enabled=amp)
 
-    start_epoch, skip, steps = 0, 0, 0
     state_path = out / f"{name}_state.pt"
-    if args.resume and state_path.exists():
-        state = torch.load(state_path, map_location="cpu", weights_only=True)
-        tensors, saved = read_checkpoint(out / f"{name}.safetensors")
-        before = saved.extra.get("recipe")
-        if before != recipe(args):
-            changed = ", ".join(f"--{k.replace('_', '-')} {before.get(k)!r} -> {getattr(args, k)!r}"
-                                for k in RECIPE if before and before.get(k) != getattr(args, k))
-            why = changed or "from before recipes were recorded"
-            sys.exit(f"{out / name} was trained with other settings ({why}); "
-                     "resume it with the same ones, or train into another --out")
-        load_state(net, tensors, out / f"{name}.safetensors")
-        opt.load_state_dict(state["optimizer"])
-        sched.load_state_dict(state["scheduler"])
-        start_epoch, skip, steps = int(state["epoch"]), int(state["batch"]), int(state["steps"])
-        if skip >= per_epoch:
-            start_epoch, skip = start_epoch + 1, 0
-        if d.main:
-            print(f"resumed {name} at epoch {start_epoch + 1}, batch {skip} ({steps} steps)")
+    start_epoch, skip, steps = resume_state(args, out, name, net, opt, sched, per_epoch, d.main)
 
     def save(epoch: int, batch: int) -> None:
         """Weights and optimiser state after `batch` batches of `epoch` (what --resume reads)."""

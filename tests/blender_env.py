@@ -96,6 +96,11 @@ class InstalledAddon:
     def enabled(self) -> bool:
         return self.module in self.bpy.context.preferences.addons
 
+    @property
+    def api(self) -> ModuleType:
+        """The installed add-on's Python API (contact_forecast_addon/api.py)."""
+        return self.submodule("contact_forecast_addon.api")
+
     def submodule(self, name: str) -> ModuleType:
         """A module of the installed copy, e.g. submodule("contact_forecast_addon.status")."""
         return importlib.import_module(f"{self.module}.{name}")

@@ -16,7 +16,7 @@ SOURCE_ROOTS = ("contact_forecast_addon", "model", "tests")
 MAX_LINES = 400
 API_MAX_LINES = 300
 OWN_TOP_LEVEL = {"model", "contact_forecast_addon", "addon_source", "batch_runs", "blender_env", "blender_scenes",
-                 "build_extension", "forecast_rigs", "solve_rigs"}
+                 "build_extension", "contact_visuals", "forecast_rigs", "solve_rigs"}
 
 
 def python_files(*roots: str) -> list[Path]:

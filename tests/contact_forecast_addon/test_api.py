@@ -1,5 +1,6 @@
-"""Forecasting on the installed add-on: the keyed rig follows the prediction, contacts are pinned,
-the forecast eases out of the past, and the forecast owns everything it creates."""
+"""The forecast pipeline on the installed add-on (api.py): the keyed rig follows the prediction at any
+frame rate and rotation mode, contacts are pinned, the forecast eases out of the past, and the API is
+reachable as `contact_forecast`."""
 from __future__ import annotations
 
 import sys
@@ -9,19 +10,12 @@ import pytest
 
 import blender_scenes as bs
 import forecast_rigs
-from blender_env import RecordingLayout
 
 J = forecast_rigs.JOINTS.index
-
-
-def api(blender):
-    return blender.submodule("contact_forecast_addon.api")
-
 
 def angle(a, b):
     a, b = np.asarray(a, float), np.asarray(b, float)
     return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b)), np.dot(a, b)))
-
 
 def assert_follows_prediction(bpy, rig, result):
     """Every mapped bone points within 3° of the predicted joint direction; the root within 1 cm."""
@@ -36,10 +30,9 @@ def assert_follows_prediction(bpy, rig, result):
     assert worst < 3.0
     assert root < 0.01
 
-
 def test_every_forecast_frame_follows_the_predicted_joints(blender, walk):
     bpy = blender.bpy
-    result = api(blender).forecast(bpy.context, walk, settings=api(blender).ForecastSettings(contact_cleanup=False))
+    result = blender.api.forecast(bpy.context, walk, settings=blender.api.ForecastSettings(contact_cleanup=False))
 
     assert list(result.frames) == list(range(61, 121))
     assert result.joints.shape == (60, 22, 3) and result.network_joints.shape == (60, 22, 3)
@@ -49,7 +42,6 @@ def test_every_forecast_frame_follows_the_predicted_joints(blender, walk):
     assert_follows_prediction(bpy, walk, result)
     # after the blend, the keyed joints are the network's
     assert np.allclose(result.joints[8:], result.network_joints[8:], atol=1e-5)
-
 
 def test_a_transformed_euler_rig_in_a_24_fps_scene_follows_the_prediction(blender, blender_scene, weights):
     bpy = blender.bpy
@@ -68,13 +60,12 @@ def test_a_transformed_euler_rig_in_a_24_fps_scene_follows_the_prediction(blende
     floor.location.z = 0.3
     scene.frame_set(48)
 
-    result = api(blender).forecast(bpy.context, rig, settings=api(blender).ForecastSettings(contact_cleanup=False))
+    result = blender.api.forecast(bpy.context, rig, settings=blender.api.ForecastSettings(contact_cleanup=False))
 
     assert list(result.frames) == list(range(49, 97))            # two seconds at 24 fps
     assert_follows_prediction(bpy, rig, result)
     paths = {fc.data_path.rsplit(".", 1)[1] for fc in bs.all_fcurves(bpy, rig.animation_data.action)}
     assert "rotation_euler" in paths and "rotation_quaternion" not in paths
-
 
 def test_euler_axis_angle_and_quaternion_keys_are_continuous(blender, walk):
     """Each key is the representation of its rotation nearest the key before: no Euler flips or 2π
@@ -87,7 +78,7 @@ def test_euler_axis_angle_and_quaternion_keys_are_continuous(blender, walk):
         modes[pb.name] = ('ZYX' if pb.name.startswith("left") else
                           'AXIS_ANGLE' if pb.name.startswith("right") else 'QUATERNION')
         pb.rotation_mode = modes[pb.name]
-    result = api(blender).forecast(bpy.context, walk, settings=api(blender).ForecastSettings(contact_cleanup=False))
+    result = blender.api.forecast(bpy.context, walk, settings=blender.api.ForecastSettings(contact_cleanup=False))
     assert_follows_prediction(bpy, walk, result)
     curves = {}
     for fc in bs.all_fcurves(bpy, walk.animation_data.action):
@@ -114,10 +105,9 @@ def test_euler_axis_angle_and_quaternion_keys_are_continuous(blender, walk):
         checked.add(mode)
     assert checked == {'ZYX', 'AXIS_ANGLE', 'QUATERNION'}
 
-
 def test_the_contact_cleanup_pins_a_planted_foot(blender, walk):
     bpy = blender.bpy
-    a = api(blender)
+    a = blender.api
     last = bs.evaluated_heads(bpy, walk, 60)
     toe = last[J("left_foot")].copy()
     toward = toe - last[0]
@@ -140,21 +130,19 @@ def test_the_contact_cleanup_pins_a_planted_foot(blender, walk):
     free = np.array([bs.evaluated_heads(bpy, walk, f)[J("left_foot")] for f in result.frames])
     assert np.linalg.norm(free[-1] - toe) > 0.1
 
-
 @pytest.mark.parametrize("cleanup", [False, True])
 def test_the_first_forecast_frame_does_not_pop(blender, walk, cleanup):
     bpy = blender.bpy
     past = np.array([bs.evaluated_heads(bpy, walk, f) for f in range(31, 61)])
     largest_step = np.linalg.norm(np.diff(past, axis=0), axis=-1).max()
 
-    api(blender).forecast(bpy.context, walk, settings=api(blender).ForecastSettings(contact_cleanup=cleanup))
+    blender.api.forecast(bpy.context, walk, settings=blender.api.ForecastSettings(contact_cleanup=cleanup))
 
     jump = np.linalg.norm(bs.evaluated_heads(bpy, walk, 61) - bs.evaluated_heads(bpy, walk, 60), axis=-1).max()
     assert jump <= largest_step + 1e-4
     # and the past itself is what the user keyed
     again = np.array([bs.evaluated_heads(bpy, walk, f) for f in range(31, 61)])
     assert np.abs(again - past).max() < 1e-5
-
 
 def test_an_empty_neighbourhood_forecasts_without_contacts_and_says_so(blender, blender_scene, weights):
     bpy = blender.bpy
@@ -165,182 +153,19 @@ def test_an_empty_neighbourhood_forecasts_without_contacts_and_says_so(blender, 
     far.location = (40.0, 0.0, 0.0)
     bpy.context.scene.frame_set(60)
 
-    result = api(blender).forecast(bpy.context, rig)
+    result = blender.api.forecast(bpy.context, rig)
 
     assert result.scene_points.shape == (0, 3) and result.contacts_found == 0
     assert any("no scene points within 2.5 m" in w and "without contacts" in w for w in result.warnings)
     assert len(result.frames) == 60
 
-
-def test_the_panel_names_the_detected_joint_map(blender, blender_scene):
-    bpy = blender.bpy
-    a = api(blender)
-    rig = bs.build_rig(bpy, names=bs.mixamo_names("mixamorig1:"))
-    assert a.describe_joint_map(rig) == (True, "Mixamo: 22 joints mapped")
-    ok, text = a.describe_joint_map(rig, "unreal")
-    assert not ok and "no bone for pelvis ('pelvis')" in text
-
-
-# -- what the forecast owns -----------------------------------------------------------------------------------
-
-def data_counts(bpy) -> dict:
-    return {name: len(getattr(bpy.data, name)) for name in
-            ("actions", "objects", "meshes", "armatures", "collections", "node_groups", "materials")}
-
-
-def test_the_users_action_is_never_modified_and_clear_restores_it(blender, walk):
-    bpy = blender.bpy
-    user = walk.animation_data.action
-    before, counts = bs.fcurve_snapshot(bpy, user), data_counts(bpy)
-    assert not user.use_fake_user
-
-    bpy.ops.contact_forecast.forecast(armature=walk.name)
-
-    shown = walk.animation_data.action
-    assert shown != user and shown.name == f"{user.name} [forecast]"
-    assert user.use_fake_user and bs.fcurve_snapshot(bpy, user) == before
-    # the forecast action is the user's up to the current frame
-    past_user = np.array([bs.evaluated_heads(bpy, walk, f) for f in (10.0, 33.5, 59.25, 60.0)])
-
-    assert bpy.ops.contact_forecast.clear(armature=walk.name) == {'FINISHED'}
-
-    assert walk.animation_data.action == user and not user.use_fake_user
-    assert bs.fcurve_snapshot(bpy, user) == before
-    assert data_counts(bpy) == counts
-    assert "contact_forecast" not in walk.keys()
-    bpy.ops.contact_forecast.forecast(armature=walk.name)
-    past_forecast = np.array([bs.evaluated_heads(bpy, walk, f) for f in (10.0, 33.5, 59.25, 60.0)])
-    assert np.abs(past_forecast - past_user).max() < 1e-5
-
-
-def test_a_second_forecast_replaces_the_first(blender, walk):
-    bpy = blender.bpy
-    user = walk.animation_data.action
-    before = bs.fcurve_snapshot(bpy, user)
-    a = api(blender)
-    a.forecast(bpy.context, walk)
-    a.forecast(bpy.context, walk, frame=50)
-    forecasts = [x for x in bpy.data.actions if "contact_forecast_owner" in x]
-    assert len(forecasts) == 1 and walk.animation_data.action == forecasts[0]
-    assert walk["contact_forecast"]["frame"] == 50
-    a.clear(bpy.context, walk)
-    assert walk.animation_data.action == user and bs.fcurve_snapshot(bpy, user) == before
-    assert len(bpy.data.actions) == 1
-
-
-def test_clear_works_after_save_and_reopen(blender, walk, tmp_path):
-    bpy = blender.bpy
-    user_name = walk.animation_data.action.name
-    before = bs.fcurve_snapshot(bpy, walk.animation_data.action)
-    bpy.ops.contact_forecast.forecast(armature=walk.name)
-    path = str(tmp_path / "shot.blend")
-    bpy.ops.wm.save_as_mainfile(filepath=path)
-    bpy.ops.wm.open_mainfile(filepath=path)
-
-    rig = bpy.data.objects["Hero"]
-    assert rig.animation_data.action.name == f"{user_name} [forecast]"
-    assert bpy.ops.contact_forecast.clear(armature="Hero") == {'FINISHED'}
-
-    user = bpy.data.actions[user_name]
-    assert rig.animation_data.action == user and not user.use_fake_user
-    assert bs.fcurve_snapshot(bpy, user) == before
-    assert [x.name for x in bpy.data.actions] == [user_name]
-
-
-def test_undo_leaves_nothing(blender, walk):
-    bpy = blender.bpy
-    before, counts = bs.fcurve_snapshot(bpy, walk.animation_data.action), data_counts(bpy)
-    bpy.ops.ed.undo_push(message="before the forecast")
-    assert bpy.ops.contact_forecast.forecast('EXEC_DEFAULT', True, armature="Hero") == {'FINISHED'}
-    assert len([x for x in bpy.data.actions if "contact_forecast_owner" in x]) == 1
-
-    bpy.ops.ed.undo()
-
-    rig = bpy.data.objects["Hero"]
-    assert data_counts(bpy) == counts
-    assert "contact_forecast" not in rig.keys()
-    assert not rig.animation_data.action.use_fake_user
-    assert bs.fcurve_snapshot(bpy, rig.animation_data.action) == before
-
-
-def test_a_rig_without_animation_gets_its_forecast_removed_completely(blender, blender_scene, weights):
-    bpy = blender.bpy
-    bpy.context.scene.render.fps = 30
-    rig = bs.build_rig(bpy)
-    bs.add_floor(bpy)
-    bpy.context.scene.frame_set(40)
-    a = api(blender)
-    a.forecast(bpy.context, rig)
-    assert rig.animation_data.action.name == "Hero [forecast]"
-    a.clear(bpy.context, rig)
-    assert rig.animation_data is None and len(bpy.data.actions) == 0
-
-
-def test_apply_bakes_the_forecast_into_the_users_action_at_the_chosen_density(blender, walk):
-    bpy = blender.bpy
-    user = walk.animation_data.action
-    past = np.array([bs.evaluated_heads(bpy, walk, f) for f in (12.5, 40.0, 59.5, 60.0)])
-    result = api(blender).forecast(bpy.context, walk, settings=api(blender).ForecastSettings(frames=30))
-    keyed = np.array([bs.evaluated_heads(bpy, walk, f) for f in result.frames])
-
-    assert bpy.ops.contact_forecast.apply(armature=walk.name, key_step=1) == {'FINISHED'}
-
-    assert walk.animation_data.action == user and not user.use_fake_user
-    assert [x.name for x in bpy.data.actions] == [user.name]
-    applied = np.array([bs.evaluated_heads(bpy, walk, f) for f in result.frames])
-    assert np.abs(applied - keyed).max() < 1e-4
-    assert np.abs(np.array([bs.evaluated_heads(bpy, walk, f) for f in (12.5, 40.0, 59.5, 60.0)]) - past).max() < 1e-5
-    # the user's keys after the forecast range are still there
-    pelvis = [fc for fc in bs.all_fcurves(bpy, user) if fc.data_path == 'pose.bones["pelvis"].location'][0]
-    frames = [kp.co[0] for kp in pelvis.keyframe_points]
-    assert 119.0 in frames and 75.0 in frames
-
-
-def test_apply_with_a_key_step_writes_sparse_keys(blender, walk):
-    bpy = blender.bpy
-    user = walk.animation_data.action
-    bpy.ops.contact_forecast.forecast(armature=walk.name, frames=30)
-    bpy.ops.contact_forecast.apply(armature=walk.name, key_step=5)
-    curve = [fc for fc in bs.all_fcurves(bpy, user) if fc.data_path == 'pose.bones["left_knee"].rotation_quaternion'][0]
-    frames = sorted(kp.co[0] for kp in curve.keyframe_points if 60 < kp.co[0] <= 90)
-    assert frames == [65.0, 70.0, 75.0, 80.0, 85.0, 90.0]
-
-
-def test_operator_properties_override_the_panel(blender, walk):
-    bpy = blender.bpy
-    panel = bpy.context.scene.contact_forecast
-    panel.frames = 45
-    assert bpy.ops.contact_forecast.forecast(armature=walk.name, frames=12, contact_cleanup=False) == {'FINISHED'}
-    assert walk["contact_forecast"]["end"] == 72
-    assert "frames 61-72 keyed" in panel.last_summary and "ms" in panel.last_timings
-    bpy.ops.contact_forecast.forecast(armature=walk.name)
-    assert walk["contact_forecast"]["end"] == 105
-
-
 def test_the_api_is_importable_without_the_repository_module_name(blender, walk):
     import importlib
 
     api_module = importlib.import_module("contact_forecast")
-    assert api_module is api(blender)
+    assert api_module is blender.api
     result = api_module.forecast(blender.bpy.context, "Hero", settings=api_module.ForecastSettings(frames=10))
     assert len(result.frames) == 10 and "contact_forecast" in sys.modules
-
-
-def test_the_panel_shows_settings_checkpoint_values_buttons_and_the_last_status(blender, walk):
-    from types import SimpleNamespace
-
-    bpy = blender.bpy
-    bpy.ops.contact_forecast.forecast(armature=walk.name)
-    panel = SimpleNamespace(layout=RecordingLayout())
-    bpy.types.VIEW3D_PT_contact_forecast.draw(panel, bpy.context)
-    lines = panel.layout.lines
-    for expected in ("prop armature", "prop joint_map", "prop contact_distance", "prop frames",
-                     "Past 30 · future 60 frames at 30 fps", "σ 0.2 m · radius 2.5 m · 256 points",
-                     "contact_forecast.forecast", "contact_forecast.clear", "contact_forecast.apply"):
-        assert expected in lines
-    assert any(line.startswith("Hero: frames 61-120 keyed") for line in lines)
-    assert any("total" in line for line in lines)
-
 
 def test_a_rig_animated_by_nla_strips_keeps_its_past(blender, blender_scene, weights):
     bpy = blender.bpy
@@ -356,14 +181,13 @@ def test_a_rig_animated_by_nla_strips_keeps_its_past(blender, blender_scene, wei
     frames = (12.0, 40.5, 59.0, 60.0)
     past = np.array([bs.evaluated_heads(bpy, rig, f) for f in frames])
 
-    api(blender).forecast(bpy.context, rig)
+    blender.api.forecast(bpy.context, rig)
 
     assert rig.animation_data.action.name == "Hero [forecast]"
     assert np.abs(np.array([bs.evaluated_heads(bpy, rig, f) for f in frames]) - past).max() < 1e-5
-    api(blender).clear(bpy.context, rig)
+    blender.api.clear(bpy.context, rig)
     assert rig.animation_data.action is None and rig.animation_data.action_extrapolation == 'HOLD'
     assert [x.name for x in bpy.data.actions] == [walk_action.name]
-
 
 def test_an_armature_moving_at_object_level_is_solved_in_its_moving_frame(blender, walk):
     bpy = blender.bpy
@@ -377,6 +201,6 @@ def test_an_armature_moving_at_object_level_is_solved_in_its_moving_frame(blende
                 kp.interpolation = 'LINEAR'
     bpy.context.scene.frame_set(60)
 
-    result = api(blender).forecast(bpy.context, walk, settings=api(blender).ForecastSettings(contact_cleanup=False))
+    result = blender.api.forecast(bpy.context, walk, settings=blender.api.ForecastSettings(contact_cleanup=False))
 
     assert_follows_prediction(bpy, walk, result)

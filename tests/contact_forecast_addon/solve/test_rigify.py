@@ -63,10 +63,6 @@ def weights(blender, tmp_path_factory):
     yield from bs.chosen_weights(blender, tmp_path_factory.mktemp("weights"), num_points=256)
 
 
-def api(blender):
-    return blender.submodule("contact_forecast_addon.api")
-
-
 def def_bones(blender) -> dict:
     return dict(blender.submodule("contact_forecast_addon.rig.joint_maps").preset("rigify_generated").joints)
 
@@ -175,13 +171,13 @@ def switch_values(bpy, rig, frame) -> list:
 
 
 def test_the_rigify_preset_is_detected_and_its_controls_found(blender, rigify_walk):
-    m = api(blender).resolve_joint_map(rigify_walk)
+    m = blender.api.resolve_joint_map(rigify_walk)
     assert m.spec.id == "rigify_generated" and len(m.bones) == 22
     assert m.bones["left_hip"] == "DEF-thigh.L" and m.interpolated == ()
 
 
 def test_a_forecast_moves_the_deform_bones_along_the_predicted_joints(blender, rigify_walk):
-    a = api(blender)
+    a = blender.api
     result = a.forecast(blender.bpy.context, rigify_walk, settings=a.ForecastSettings(contact_cleanup=False))
 
     assert list(result.frames) == list(range(61, 121))
@@ -194,7 +190,7 @@ def test_a_given_prediction_is_followed_joint_for_joint(blender, rigify_walk):
     """The body turns 40° about its pelvis while it walks 0.6 m and bends its left knee: every joint of
     the DEF- bones lands on the prediction (the rig's bone lengths are the prediction's)."""
     bpy = blender.bpy
-    a = api(blender)
+    a = blender.api
     last = def_heads(blender, rigify_walk, 60)
     t = np.linspace(0, 1, 30)[:, None, None]
     turn = np.radians(40) * t[:, 0, 0]
@@ -228,7 +224,7 @@ def test_the_limbs_are_in_fk_over_the_forecast_and_as_the_user_had_them_before(b
     assert before[60] == [1.0, 1.0, 0.0, 1.0]
     past = {f: def_heads(blender, rigify_walk, f) for f in (40, 60)}
 
-    result = api(blender).forecast(bpy.context, rigify_walk, settings=api(blender).ForecastSettings(frames=20))
+    result = blender.api.forecast(bpy.context, rigify_walk, settings=blender.api.ForecastSettings(frames=20))
 
     assert list(result.frames) == list(range(61, 81))
     for f in (61, 70, 80):
@@ -256,11 +252,11 @@ def test_clear_gives_back_the_users_fcurves_switches_and_pose(blender, rigify_wa
     pose = def_heads(blender, rigify_walk, 90)
     bpy.context.scene.frame_set(60)
 
-    api(blender).forecast(bpy.context, rigify_walk)
+    blender.api.forecast(bpy.context, rigify_walk)
     assert bs.fcurve_snapshot(bpy, user_action) == snapshot
     bpy.context.scene.frame_set(90)                 # inside the forecast: the left arm is in FK there
     assert float(rigify_walk.pose.bones["upper_arm_parent.L"]["IK_FK"]) == 1.0
-    api(blender).clear(bpy.context, rigify_walk)
+    blender.api.clear(bpy.context, rigify_walk)
 
     assert rigify_walk.animation_data.action == user_action
     assert bs.fcurve_snapshot(bpy, user_action) == snapshot
@@ -288,8 +284,8 @@ def test_a_constraint_on_a_rigify_control_is_refused_by_name(blender, rigify_wal
     con = rigify_walk.pose.bones["shin_fk.L"].constraints.new('DAMPED_TRACK')
     con.target, con.subtarget = rigify_walk, "hand_ik.L"
     before = state(bpy)
-    with pytest.raises(api(blender).ForecastError, match="'shin_fk.L' .*Damped Track constraint 'Damped Track'"):
-        api(blender).forecast(bpy.context, rigify_walk)
+    with pytest.raises(blender.api.ForecastError, match="'shin_fk.L' .*Damped Track constraint 'Damped Track'"):
+        blender.api.forecast(bpy.context, rigify_walk)
     assert state(bpy) == before
 
 
@@ -297,8 +293,8 @@ def test_a_rigify_rig_without_its_fk_controls_is_refused_by_name(blender, rigify
     bpy = blender.bpy
     rigify_walk.data.bones["forearm_fk.R"].name = "forearm_custom.R"
     before = state(bpy)
-    with pytest.raises(api(blender).ForecastError, match="Rigify generated rig .*'forearm_fk.R'"):
-        api(blender).forecast(bpy.context, rigify_walk)
+    with pytest.raises(blender.api.ForecastError, match="Rigify generated rig .*'forearm_fk.R'"):
+        blender.api.forecast(bpy.context, rigify_walk)
     assert state(bpy) == before
 
 
@@ -314,8 +310,8 @@ def test_a_rig_whose_mapped_bones_follow_constraints_is_refused_naming_each(blen
     limit.name = "Stiff back"
     before = state(bpy)
 
-    with pytest.raises(api(blender).ForecastError) as refusal:
-        api(blender).forecast(bpy.context, rig)
+    with pytest.raises(blender.api.ForecastError) as refusal:
+        blender.api.forecast(bpy.context, rig)
 
     message = str(refusal.value)
     assert "'left_knee' (mapped) by its Damped Track constraint 'Damped Track'" in message

@@ -1,0 +1,95 @@
+"""What a forecast owns (blender_data/ownership.py): the user's action is never modified, Clear and
+undo leave nothing behind, a second forecast replaces the first, also after saving and reopening."""
+from __future__ import annotations
+
+import numpy as np
+
+import blender_scenes as bs
+
+
+def data_counts(bpy) -> dict:
+    return {name: len(getattr(bpy.data, name)) for name in
+            ("actions", "objects", "meshes", "armatures", "collections", "node_groups", "materials")}
+
+def test_the_users_action_is_never_modified_and_clear_restores_it(blender, walk):
+    bpy = blender.bpy
+    user = walk.animation_data.action
+    before, counts = bs.fcurve_snapshot(bpy, user), data_counts(bpy)
+    assert not user.use_fake_user
+
+    bpy.ops.contact_forecast.forecast(armature=walk.name)
+
+    shown = walk.animation_data.action
+    assert shown != user and shown.name == f"{user.name} [forecast]"
+    assert user.use_fake_user and bs.fcurve_snapshot(bpy, user) == before
+    # the forecast action is the user's up to the current frame
+    past_user = np.array([bs.evaluated_heads(bpy, walk, f) for f in (10.0, 33.5, 59.25, 60.0)])
+
+    assert bpy.ops.contact_forecast.clear(armature=walk.name) == {'FINISHED'}
+
+    assert walk.animation_data.action == user and not user.use_fake_user
+    assert bs.fcurve_snapshot(bpy, user) == before
+    assert data_counts(bpy) == counts
+    assert "contact_forecast" not in walk.keys()
+    bpy.ops.contact_forecast.forecast(armature=walk.name)
+    past_forecast = np.array([bs.evaluated_heads(bpy, walk, f) for f in (10.0, 33.5, 59.25, 60.0)])
+    assert np.abs(past_forecast - past_user).max() < 1e-5
+
+def test_a_second_forecast_replaces_the_first(blender, walk):
+    bpy = blender.bpy
+    user = walk.animation_data.action
+    before = bs.fcurve_snapshot(bpy, user)
+    a = blender.api
+    a.forecast(bpy.context, walk)
+    a.forecast(bpy.context, walk, frame=50)
+    forecasts = [x for x in bpy.data.actions if "contact_forecast_owner" in x]
+    assert len(forecasts) == 1 and walk.animation_data.action == forecasts[0]
+    assert walk["contact_forecast"]["frame"] == 50
+    a.clear(bpy.context, walk)
+    assert walk.animation_data.action == user and bs.fcurve_snapshot(bpy, user) == before
+    assert len(bpy.data.actions) == 1
+
+def test_clear_works_after_save_and_reopen(blender, walk, tmp_path):
+    bpy = blender.bpy
+    user_name = walk.animation_data.action.name
+    before = bs.fcurve_snapshot(bpy, walk.animation_data.action)
+    bpy.ops.contact_forecast.forecast(armature=walk.name)
+    path = str(tmp_path / "shot.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+
+    rig = bpy.data.objects["Hero"]
+    assert rig.animation_data.action.name == f"{user_name} [forecast]"
+    assert bpy.ops.contact_forecast.clear(armature="Hero") == {'FINISHED'}
+
+    user = bpy.data.actions[user_name]
+    assert rig.animation_data.action == user and not user.use_fake_user
+    assert bs.fcurve_snapshot(bpy, user) == before
+    assert [x.name for x in bpy.data.actions] == [user_name]
+
+def test_undo_leaves_nothing(blender, walk):
+    bpy = blender.bpy
+    before, counts = bs.fcurve_snapshot(bpy, walk.animation_data.action), data_counts(bpy)
+    bpy.ops.ed.undo_push(message="before the forecast")
+    assert bpy.ops.contact_forecast.forecast('EXEC_DEFAULT', True, armature="Hero") == {'FINISHED'}
+    assert len([x for x in bpy.data.actions if "contact_forecast_owner" in x]) == 1
+
+    bpy.ops.ed.undo()
+
+    rig = bpy.data.objects["Hero"]
+    assert data_counts(bpy) == counts
+    assert "contact_forecast" not in rig.keys()
+    assert not rig.animation_data.action.use_fake_user
+    assert bs.fcurve_snapshot(bpy, rig.animation_data.action) == before
+
+def test_a_rig_without_animation_gets_its_forecast_removed_completely(blender, blender_scene, weights):
+    bpy = blender.bpy
+    bpy.context.scene.render.fps = 30
+    rig = bs.build_rig(bpy)
+    bs.add_floor(bpy)
+    bpy.context.scene.frame_set(40)
+    a = blender.api
+    a.forecast(bpy.context, rig)
+    assert rig.animation_data.action.name == "Hero [forecast]"
+    a.clear(bpy.context, rig)
+    assert rig.animation_data is None and len(bpy.data.actions) == 0

@@ -1,0 +1,35 @@
+"""Apply (write/apply.py): the forecast baked into the user's own action at a chosen key step."""
+from __future__ import annotations
+
+import numpy as np
+
+import blender_scenes as bs
+
+
+def test_apply_bakes_the_forecast_into_the_users_action_at_the_chosen_density(blender, walk):
+    bpy = blender.bpy
+    user = walk.animation_data.action
+    past = np.array([bs.evaluated_heads(bpy, walk, f) for f in (12.5, 40.0, 59.5, 60.0)])
+    result = blender.api.forecast(bpy.context, walk, settings=blender.api.ForecastSettings(frames=30))
+    keyed = np.array([bs.evaluated_heads(bpy, walk, f) for f in result.frames])
+
+    assert bpy.ops.contact_forecast.apply(armature=walk.name, key_step=1) == {'FINISHED'}
+
+    assert walk.animation_data.action == user and not user.use_fake_user
+    assert [x.name for x in bpy.data.actions] == [user.name]
+    applied = np.array([bs.evaluated_heads(bpy, walk, f) for f in result.frames])
+    assert np.abs(applied - keyed).max() < 1e-4
+    assert np.abs(np.array([bs.evaluated_heads(bpy, walk, f) for f in (12.5, 40.0, 59.5, 60.0)]) - past).max() < 1e-5
+    # the user's keys after the forecast range are still there
+    pelvis = [fc for fc in bs.all_fcurves(bpy, user) if fc.data_path == 'pose.bones["pelvis"].location'][0]
+    frames = [kp.co[0] for kp in pelvis.keyframe_points]
+    assert 119.0 in frames and 75.0 in frames
+
+def test_apply_with_a_key_step_writes_sparse_keys(blender, walk):
+    bpy = blender.bpy
+    user = walk.animation_data.action
+    bpy.ops.contact_forecast.forecast(armature=walk.name, frames=30)
+    bpy.ops.contact_forecast.apply(armature=walk.name, key_step=5)
+    curve = [fc for fc in bs.all_fcurves(bpy, user) if fc.data_path == 'pose.bones["left_knee"].rotation_quaternion'][0]
+    frames = sorted(kp.co[0] for kp in curve.keyframe_points if 60 < kp.co[0] <= 90)
+    assert frames == [65.0, 70.0, 75.0, 80.0, 85.0, 90.0]
