@@ -70,13 +70,18 @@ def test_a_curve_that_starts_after_the_frame_holds_its_value_up_to_it(blender, b
     assert list(keying.key_frames(fc)) == [40.0] and fc.evaluate(10.0) == pytest.approx(3.0)
 
 
-def test_keys_go_through_the_assigned_slot_and_animate_the_object(blender, blender_scene, keying):
-    bpy = blender.bpy
+def prop_with_action(bpy, keying, action_name: str):
+    """An empty object "Prop" with a new action assigned: (object, action, its channelbag)."""
     obj = bpy.data.objects.new("Prop", None)
     bpy.context.scene.collection.objects.link(obj)
-    action = bpy.data.actions.new("Made")
+    action = bpy.data.actions.new(action_name)
     keying.assign_action(obj, action)
-    bag = keying.channelbag(obj, action)
+    return obj, action, keying.channelbag(obj, action)
+
+
+def test_keys_go_through_the_assigned_slot_and_animate_the_object(blender, blender_scene, keying):
+    bpy = blender.bpy
+    obj, action, bag = prop_with_action(bpy, keying, "Made")
     fc = keying.ensure_fcurve(bag, "location", 2, "Object Transforms")
     keying.add_keys(fc, np.arange(1, 11.0), np.arange(10.0) * 0.5)
     bpy.context.scene.frame_set(5)
@@ -88,12 +93,7 @@ def test_keys_go_through_the_assigned_slot_and_animate_the_object(blender, blend
 
 
 def test_bulk_keying_writes_every_key_of_many_channels(blender, blender_scene, keying):
-    bpy = blender.bpy
-    obj = bpy.data.objects.new("Prop", None)
-    bpy.context.scene.collection.objects.link(obj)
-    action = bpy.data.actions.new("Many")
-    keying.assign_action(obj, action)
-    bag = keying.channelbag(obj, action)
+    _, _, bag = prop_with_action(blender.bpy, keying, "Many")
     frames = np.arange(1, 1001.0)
     for c in range(200):                                 # 50 bones × 4 quaternion channels
         fc = keying.ensure_fcurve(bag, f'["channel_{c}"]', 0, "group")
