@@ -1,6 +1,7 @@
 """A .blend saved by Contact Forecast 0.1.0 with a forecast shown (tests/fixtures/forecast_0.1.0.blend:
-the test walk at 30 fps, forecast at frame 60 with the shipped weights, 30 frames keyed) still
-Clears and Applies with this version."""
+the test walk at 30 fps, forecast at frame 60 with the shipped weights, 30 frames keyed; saved by
+Blender 4.2, the oldest supported, so that every supported Blender reads it) still Clears and Applies
+with this version."""
 from __future__ import annotations
 
 import shutil
