@@ -23,8 +23,8 @@ import numpy as np
 import torch
 
 from ..contact import ContactSpec, contact_maps, contact_points, nearest_contact_points
-from .windows import WindowDataset, random_turn
 from ..skeleton import to_model_pose
+from .windows import WindowDataset, random_turn
 
 _CACHE_VERSION = 1
 
@@ -50,7 +50,8 @@ class MotionWindows(torch.utils.data.Dataset):
         cache: a file to read the contact points from when it was built from the same windows and
         weights, and to write them to otherwise."""
         if windows.train:
-            raise ValueError("MotionWindows needs an unaugmented WindowDataset (train=False); it turns the items itself")
+            raise ValueError("MotionWindows needs an unaugmented WindowDataset (train=False); "
+                             "it turns the items itself")
         if stage1 is None and mix > 0 and use_contact:
             raise ValueError("a mix of stage-1 contact points needs the stage-1 network")
         self.windows, self.skeleton = windows, windows.skeleton
@@ -90,7 +91,8 @@ class MotionWindows(torch.utils.data.Dataset):
             items = [w[k] for k in range(s, min(s + batch_size, n))]
             joints = torch.stack([it["joints"] for it in items]).to(device)
             points = torch.stack([it["points"] for it in items]).to(device)
-            true[s:s + len(items)] = nearest_contact_points(joints[:, p:], points, contact.contact_distance).half().cpu()
+            found = nearest_contact_points(joints[:, p:], points, contact.contact_distance)
+            true[s:s + len(items)] = found.half().cpu()
             if stage1 is not None:
                 maps = stage1(to_model_pose(joints[:, :p], self.skeleton.root), points,
                               contact_maps(joints[:, :p], points, contact.sigma), future_only=True)

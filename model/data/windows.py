@@ -39,8 +39,8 @@ def random_turn(rng: np.random.Generator, translation: float) -> tuple[float, np
 
 class WindowDataset(torch.utils.data.Dataset):
     def __init__(self, sequences: list[MotionSequence], past: int = 30, future: int = 60, stride: int = 5,
-                 radius: float = ContactSpec.radius, num_points: int = 5000, train: bool = False, translation: float = 0.5,
-                 seed: int = 0, fps: float = 30.0):
+                 radius: float = ContactSpec.radius, num_points: int = 5000, train: bool = False,
+                 translation: float = 0.5, seed: int = 0, fps: float = 30.0):
         if not sequences:
             raise ValueError("WindowDataset needs at least one sequence")
         names = {s.skeleton for s in sequences}

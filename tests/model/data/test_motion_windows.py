@@ -6,8 +6,8 @@ import torch
 
 from model.contact import ContactSpec, contact_maps, contact_points, contact_threshold, nearest_contact_points
 from model.contact_net import ContactNet, ContactNetConfig
-from model.data.windows import WindowDataset
 from model.data.motion_windows import MotionWindows
+from model.data.windows import WindowDataset
 from model.skeleton import to_model_pose
 
 
@@ -64,8 +64,8 @@ def test_the_mix_gives_a_fraction_of_the_windows_stage_one_contact_points(window
         sources.append("stage1" if torch.equal(flag, predicted[..., 3]) else
                        "true" if torch.equal(flag, true[..., 3]) else "other")
     assert "other" not in sources and 3 <= sources.count("stage1") <= 13
-    assert sum(torch.equal(MotionWindows(windows, contact=ContactSpec(contact_distance=1.0))[k]["contacts"], data[k]["contacts"])
-               for k in range(len(windows))) < len(windows)
+    wider = MotionWindows(windows, contact=ContactSpec(contact_distance=1.0))
+    assert sum(torch.equal(wider[k]["contacts"], data[k]["contacts"]) for k in range(len(windows))) < len(windows)
 
 
 def test_the_cache_is_read_back_only_for_the_same_windows_and_weights(windows, stage1, tmp_path, walker):

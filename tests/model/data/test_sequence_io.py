@@ -6,8 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from model.data.sequence_io import (load_gtaim, load_prox, load_sequence, read_ply_vertices,
-                                    voxel_downsample)
+from model.data.sequence_io import load_gtaim, load_prox, load_sequence, read_ply_vertices, voxel_downsample
 
 
 def _gtaim_file(folder, recording, room, chunk, frames, seed=0):

@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 import torch
 
-from model.data.sequence_io import MotionSequence
 from model.data.windows import WindowDataset
 
 
