@@ -32,3 +32,15 @@ def walking_sequence(frames=200, skeleton="smplx22", joints=22, root=0, points=N
 def walker():
     """`walking_sequence`, the function: call it with the frames, skeleton and labels a test needs."""
     return walking_sequence
+
+
+@pytest.fixture(scope="session")
+def cmu():
+    """The CMU clips of ../shared/data/cmu (outside the repository; INDEX.md describes them)."""
+    from blender_env import REPO_ROOT
+
+    folder = REPO_ROOT.parent / "shared" / "data" / "cmu"
+    if not (folder / "INDEX.md").exists():
+        pytest.skip(f"the CMU motion capture is not at {folder} (it lives outside the repository, "
+                    f"in the shared data folder)")
+    return folder
