@@ -1,0 +1,91 @@
+"""load_mocap on a hand-made stick body: units, Y up to Z up, the T-pose frame, 30 fps, the floor."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from model.data.mocap import load_mocap
+from model.skeleton import SMPLX22
+
+# MotionBuilder-friendly names, centimetres, Y up, arms out (a T-pose at rest): (name, parent, offset).
+BODY = [("Hips", None, (0, 0, 0)), ("LowerBack", "Hips", (0, 0, 0)), ("Spine", "LowerBack", (0, 11, 0)),
+        ("Spine1", "Spine", (0, 14, 0)), ("Neck", "Spine1", (0, 25, 0)), ("Head", "Neck", (0, 10, 0))]
+for side, s in (("Left", 1), ("Right", -1)):
+    BODY += [(f"{side}UpLeg", "Hips", (9 * s, -5, 0)), (f"{side}Leg", f"{side}UpLeg", (0, -42, 0)),
+             (f"{side}Foot", f"{side}Leg", (0, -42, 0)), (f"{side}ToeBase", f"{side}Foot", (0, -6, 12)),
+             (f"{side}Shoulder", "Spine1", (3 * s, 20, 0)), (f"{side}Arm", f"{side}Shoulder", (15 * s, 0, 0)),
+             (f"{side}ForeArm", f"{side}Arm", (28 * s, 0, 0)), (f"{side}Hand", f"{side}ForeArm", (26 * s, 0, 0))]
+
+
+def _bvh(path, unit=1.0, frames=121, hips_height=105.0):
+    """Frame 0 the T-pose; then arms down, walking +z (forward, Y up) at 0.6 m/s, 120 fps."""
+    order = []                                        # joints in file (depth-first) order
+
+    def block(i, depth):
+        name, _, offset = BODY[i]
+        order.append(name)
+        pad, kids = "  " * depth, [k for k, b in enumerate(BODY) if b[1] == name]
+        channels = "6 Xposition Yposition Zposition" if i == 0 else "3"
+        lines = [f"{pad}{'ROOT' if i == 0 else 'JOINT'} {name}", pad + "{",
+                 f"{pad}  OFFSET {' '.join(str(o / unit) for o in offset)}",
+                 f"{pad}  CHANNELS {channels} Zrotation Xrotation Yrotation"]
+        lines += [line for k in kids for line in block(k, depth + 1)]
+        if not kids:
+            lines += [f"{pad}  End Site", pad + "  {", f"{pad}    OFFSET 0 0 0", pad + "  }"]
+        return lines + [pad + "}"]
+    hierarchy = block(0, 0)
+    values = np.zeros((frames, 3 + 3 * len(BODY)))
+    values[:, 1] = hips_height / unit
+    values[:, 2] = np.arange(frames) / 120 * 60 / unit
+    for side, s in (("Left", -1), ("Right", 1)):
+        values[1:, 3 + 3 * order.index(f"{side}Arm")] = 80 * s           # Zrotation: arm down
+    path.write_text("\n".join(["HIERARCHY", *hierarchy, "MOTION", f"Frames: {frames}", "Frame Time: 0.0083333"]
+                              + [" ".join(f"{v:.6f}" for v in row) for row in values]) + "\n")
+    return path
+
+
+def _j(seq, name):
+    return seq.joints[:, SMPLX22.index(name)]
+
+
+def test_a_centimetre_y_up_file_comes_out_in_metres_z_up_on_the_floor(tmp_path):
+    seq = load_mocap(_bvh(tmp_path / "walk.bvh"))
+    np.testing.assert_allclose(_j(seq, "pelvis")[:, 2], 0.95, atol=1e-5)       # toes (6 cm under ankles) on z = 0
+    np.testing.assert_allclose(_j(seq, "head")[:, 2], 0.95 + 0.60, atol=1e-5)
+    assert np.all(np.diff(_j(seq, "pelvis")[:, 1]) < 0)                          # +z forward becomes -y
+
+
+def test_cmu_units_are_found_from_the_body_size(tmp_path):
+    cm = load_mocap(_bvh(tmp_path / "cm.bvh"))
+    cmu = load_mocap(_bvh(tmp_path / "cmu.bvh", unit=0.0254 / 0.45 * 100))
+    np.testing.assert_allclose(cmu.joints, cm.joints, atol=1e-4)
+
+
+def test_the_t_pose_frame_is_dropped_and_120_fps_become_30(tmp_path):
+    seq = load_mocap(_bvh(tmp_path / "walk.bvh", frames=121))
+    assert seq.frames == 30 and seq.fps == 30                  # 120 frames after the T-pose: 119/120 s
+    assert np.all(_j(seq, "left_wrist")[:, 2] < _j(seq, "left_shoulder")[:, 2] - 0.4)    # arms down
+    np.testing.assert_allclose(np.diff(_j(seq, "pelvis")[:, 1]), -0.6 / 30, atol=1e-5)
+
+
+def test_a_correspondence_file_gives_the_scale_and_the_up_axis(tmp_path):
+    mapping = {"pelvis": "Hips", "neck": "Neck", "head": "Head"}
+    for side in ("Left", "Right"):
+        for ours, theirs in (("hip", "UpLeg"), ("knee", "Leg"), ("ankle", "Foot"), ("foot", "ToeBase"),
+                             ("collar", "Shoulder"), ("shoulder", "Arm"), ("elbow", "ForeArm"), ("wrist", "Hand")):
+            mapping[f"{side.lower()}_{ours}"] = side + theirs
+    corr = tmp_path / "studio.json"
+    corr.write_text(json.dumps({"joints": mapping, "spine": ["Spine", "Spine1"], "up": "z", "scale": 0.02}))
+    seq = load_mocap(_bvh(tmp_path / "walk.bvh", unit=2.0), correspondence=corr)
+    # Read as Z up, the file's y (height) stays y: the pelvis stands 0.95 m from the toes along y.
+    np.testing.assert_allclose((_j(seq, "pelvis") - _j(seq, "left_foot"))[:, 1], 0.95, atol=1e-5)
+
+
+def test_an_unknown_skeleton_asks_for_a_correspondence_file(tmp_path):
+    path = tmp_path / "odd.bvh"
+    path.write_text("HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n CHANNELS 3 Xposition Yposition Zposition\n"
+                    " End Site\n {\n  OFFSET 0 1 0\n }\n}\nMOTION\nFrames: 1\nFrame Time: 0.01\n0 0 0\n")
+    with pytest.raises(ValueError, match="correspondence"):
+        load_mocap(path)
