@@ -1,6 +1,6 @@
 """Which joint of a motion-capture skeleton is which of the model's 22 SMPL-X body joints.
 
-One `Correspondence` per skeleton family (CMU's INDEX.md, "Joint names per skeleton flavour"),
+One `Correspondence` per skeleton family (the table in docs/motion_capture.md),
 found from the joint names, or read from a studio's JSON file:
 
     {"joints": {"pelvis": "Hips", "left_hip": "LeftUpLeg", ...}, "up": "y", "scale": 0.01}

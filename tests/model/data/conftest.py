@@ -36,7 +36,7 @@ def walker():
 
 @pytest.fixture(scope="session")
 def cmu():
-    """The CMU clips of ../shared/data/cmu (outside the repository; INDEX.md describes them)."""
+    """The CMU clips of ../shared/data/cmu (outside the repository; docs/motion_capture.md)."""
     from blender_env import REPO_ROOT
 
     folder = REPO_ROOT.parent / "shared" / "data" / "cmu"
