@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: test lint test-lts bench-model train evaluate venv clean extension batch demo bench
+.PHONY: test lint test-lts bench-model train evaluate real-data venv clean extension batch demo bench
 
 # The Blender-facing tests (the tests of contact_forecast_addon/), also run on the LTS bpy wheels
 # (Blender 4.2 and 4.5).
@@ -92,10 +92,26 @@ train: $(STAMP)
 	cp $(RUN)/motion.safetensors model/weights/motion_lite.safetensors
 	cp $(RUN)/motion_nocontact.safetensors model/weights/motion_nocontact_lite.safetensors
 
-# The paper's tables on the synthetic test split, for the shipped weights (Markdown, JSON, PNG).
+# The real CMU clips (outside the repository: CMU=<folder with INDEX.md>) as sequence files of the
+# committed split (model/data/splits/cmu.json, every file checked against its SHA-256).
+CMU ?= ../shared/data/cmu
+REAL ?= data/cmu
+$(REAL)/index.json: model/data/splits/cmu.json | $(STAMP)
+	@test -f $(CMU)/INDEX.md || { echo "no CMU clips at $(CMU): give their folder as CMU=..."; exit 2; }
+	$(PY) -m model.data.cmu convert --root $(CMU) --out $(REAL)
+real-data: $(REAL)/index.json
+
+# The paper's tables for the shipped weights on the synthetic test split and, where the CMU clips are
+# at $(CMU), on the real validation and test splits (windows every 10 frames there); then the world
+# statistics, real against synthetic. Writes results/ (Markdown, JSON, PNG).
 evaluate: $(STAMP)
 	@test -f $(DATA)/index.json || $(PY) -m model.data.synthetic --out $(DATA) --sequences 300 --seed 0
-	$(PY) -m model.evaluate --data $(DATA) --weights model/weights --out results --no-progress
+	@if [ -f $(CMU)/INDEX.md ]; then \
+	  $(MAKE) --no-print-directory real-data || exit 1; \
+	  real="--data $(REAL):val,test:10"; stats="--data $(REAL)"; \
+	else echo "no CMU clips at $(CMU) (CMU=...): the synthetic set only"; fi; \
+	$(PY) -m model.evaluate --data $(DATA) $$real --weights model/weights --out results --no-progress && \
+	$(PY) -m model.world_stats $$stats --data $(DATA) --split train --out results
 
 clean:
 	rm -rf build dist .pytest_cache

@@ -1,11 +1,14 @@
 """Evaluate forecasts the way the paper does, plus what the paper does not show.
 
-`python -m model.evaluate --data DIR [--weights model/weights] [--out RESULTS]` prints and writes
-(Markdown and JSON) for the test split:
+`python -m model.evaluate --data DIR[:SPLITS[:STRIDE]] ... [--weights model/weights] [--out RESULTS]`
+prints and writes (Markdown and JSON), for every set given (e.g. the synthetic test split and the real
+CMU validation and test splits, `make evaluate`), with a bootstrap 95 % interval over clips on every
+mean (model/evaluation_report.py writes the report):
 - the paper's table: path and pose error (mm) at 0.5/1.0/1.5/2.0 s and the mean, for the model
   with predicted contacts, with ground-truth contacts, the "w/o contact" model, and the zero-,
   constant- and damped-constant-velocity baselines;
-- the same table per behaviour (the most frequent generator tag among a window's future frames);
+- the same table per behaviour (the most frequent tag among a window's future frames: the generator's
+  behaviour, or a real clip's motion type), with its number of windows and clips;
 - stage-1 contact quality against the generator's labels (precision, recall, F1 of the flags,
   contact-point error in mm, future contact-map MSE), against "repeat the last past contact map";
 - physical plausibility of the predicted motion: stance-foot sliding and depth below the surface;
@@ -25,10 +28,9 @@ from .baselines import ConstantVelocity, DampedConstantVelocity, ZeroVelocity
 from .checkpoint import WEIGHTS_DIR
 from .contact import ContactSpec, contact_maps, nearest_contact_points
 from .forecaster import Forecaster
-from .metrics import at_horizons, path_error, pose_error
+from .metrics import at_horizons, bootstrap_intervals, path_error, pose_error
 
 FOOT_JOINTS = ("left_ankle", "right_ankle", "left_foot", "right_foot")
-_COLUMNS = ("0.5s", "1.0s", "1.5s", "2.0s", "mean")
 
 
 def _batches(dataset, batch_size):
@@ -42,8 +44,9 @@ def surface_height(points: np.ndarray, xy: np.ndarray, below: np.ndarray, radius
     """Height of the highest scene point within `radius` (horizontally) of each query and not above
     `below` + 0.3 m (so a table top overhead is not the floor). points [N, 3]; xy [Q, 2]; below [Q].
     NaN where no point is near."""
-    d = np.linalg.norm(points[None, :, :2] - xy[:, None], axis=-1)          # [Q, N]
-    ok = (d < radius) & (points[None, :, 2] < below[:, None] + 0.3)
+    p, q = np.asarray(points[:, :2], np.float64), np.asarray(xy, np.float64)
+    d2 = (q * q).sum(1)[:, None] - 2.0 * q @ p.T + (p * p).sum(1)[None]      # [Q, N] squared distances
+    ok = (d2 < radius * radius) & (points[None, :, 2] < below[:, None] + 0.3)
     z = np.where(ok, points[None, :, 2], -np.inf).max(axis=1)
     return np.where(np.isfinite(z), z, np.nan)
 
@@ -107,9 +110,10 @@ def _f1(acc: dict) -> dict:
 
 def evaluate(dataset, methods: dict, skeleton, batch_size: int = 8, tags: tuple[str, ...] = (),
              contact: ContactSpec = ContactSpec(), past: int = 30, fps: float = 30.0,
-             eps: float | None = None, progress: bool = True) -> dict:
+             eps: float | None = None, progress: bool = True, clusters=None) -> dict:
     """Run every method over the dataset. methods: name -> callable(past [B,P,J,3], points [B,N,3],
-    gt_contacts [B,T,J,4]) -> Forecast (batched). Returns the nested results dictionary."""
+    gt_contacts [B,T,J,4]) -> Forecast (batched). clusters: the clip of each window (default: each
+    window its own), which the bootstrap intervals draw whole. Returns the nested results dictionary."""
     eps = contact.eps if eps is None else eps
     root = skeleton.root
     path, pose = defaultdict(list), defaultdict(list)
@@ -150,19 +154,27 @@ def evaluate(dataset, methods: dict, skeleton, batch_size: int = 8, tags: tuple[
             bar.update(len(joints))
     if bar is not None:
         bar.close()
-    res = {"windows": int(sum(len(p) for p in next(iter(path.values())))), "overall": {}, "per_behaviour": {},
+    windows = int(sum(len(p) for p in next(iter(path.values()))))
+    clusters = np.arange(windows) if clusters is None else np.asarray(clusters)[:windows]
+    res = {"windows": windows, "clips": int(len(np.unique(clusters))), "overall": {}, "per_behaviour": {},
            "contact_quality": {}, "plausibility": {}}
     wt = np.array(window_tags)
+
+    def table(pe, qe, ids):
+        return {"path": at_horizons(pe.mean(0), fps), "pose": at_horizons(qe.mean(0), fps),
+                "path_ci": bootstrap_intervals(pe, ids, fps), "pose_ci": bootstrap_intervals(qe, ids, fps)}
+
     for name in methods:
         pe, qe = np.concatenate(path[name]), np.concatenate(pose[name])
-        res["overall"][name] = {"path": at_horizons(pe.mean(0), fps), "pose": at_horizons(qe.mean(0), fps)}
+        res["overall"][name] = table(pe, qe, clusters)
         res["plausibility"][name] = _summarise_plausibility(plaus[name])
         if len(wt) == len(pe):
             for ti, tname in enumerate(tags):
                 sel = wt == ti
                 if sel.any():
-                    res["per_behaviour"].setdefault(tname, {"windows": int(sel.sum())})[name] = {
-                        "path": at_horizons(pe[sel].mean(0), fps), "pose": at_horizons(qe[sel].mean(0), fps)}
+                    rows = res["per_behaviour"].setdefault(
+                        tname, {"windows": int(sel.sum()), "clips": int(len(np.unique(clusters[sel])))})
+                    rows[name] = table(pe[sel], qe[sel], clusters[sel])
     for k, acc in cq.items():
         if acc["mse_count"]:
             res["contact_quality"][k] = _f1(acc)
@@ -171,145 +183,81 @@ def evaluate(dataset, methods: dict, skeleton, batch_size: int = 8, tags: tuple[
     return res
 
 
-def acceptance(res: dict) -> list[tuple[str, bool, str]]:
-    """The shipped weights' acceptance criteria (model/weights/MODEL_CARD.md) on these results:
-    (criterion, holds, the figures)."""
-    o, out = res["overall"], []
-
-    def get(name, kind, col):
-        return o[name][kind][col] if name in o else float("nan")
-
-    cv_mean, cv_2s = get("constant_velocity", "path", "mean"), get("constant_velocity", "path", "2.0s")
-    m_mean, m_2s = get("model", "path", "mean"), get("model", "path", "2.0s")
-    out.append(("mean path error <= 0.85 x constant velocity", m_mean <= 0.85 * cv_mean,
-                f"{m_mean:.1f} vs 0.85 x {cv_mean:.1f} = {0.85 * cv_mean:.1f} mm"))
-    out.append(("path error at 2.0 s <= 0.85 x constant velocity", m_2s <= 0.85 * cv_2s,
-                f"{m_2s:.1f} vs 0.85 x {cv_2s:.1f} = {0.85 * cv_2s:.1f} mm"))
-    zv_pose, m_pose = get("zero_velocity", "pose", "mean"), get("model", "pose", "mean")
-    out.append(("mean pose error <= 0.85 x zero velocity", m_pose <= 0.85 * zv_pose,
-                f"{m_pose:.1f} vs 0.85 x {zv_pose:.1f} = {0.85 * zv_pose:.1f} mm"))
-    gt, wo = get("model_gt_contacts", "path", "mean"), get("model_without_contacts", "path", "mean")
-    out.append(("mean path: ground-truth contacts <= predicted contacts < w/o contact", gt <= m_mean < wo,
-                f"{gt:.1f} <= {m_mean:.1f} < {wo:.1f} mm"))
-    cq = res.get("contact_quality", {})
-    if "stage1" in cq and "repeat_last_map" in cq:
-        s1, rep = cq["stage1"], cq["repeat_last_map"]
-        out.append(("stage 1 future contact-map MSE < repeat the last map",
-                    s1["future_map_mse"] < rep["future_map_mse"],
-                    f"{s1['future_map_mse']:.3g} vs {rep['future_map_mse']:.3g}"))
-        out.append(("stage 1 contact F1 > repeat the last map", s1["f1"] > rep["f1"],
-                    f"{s1['f1']:.3f} vs {rep['f1']:.3f}"))
-    return out
+def methods_of(weights: Path, seed: int = 0) -> tuple[Forecaster, dict]:
+    """The shipped networks (with predicted and with true contacts, the w/o-contact ablation when its
+    file is there) and the three baselines, as evaluate()'s methods."""
+    model = Forecaster.from_files(weights / "contact_lite.safetensors", weights / "motion_lite.safetensors",
+                                  device="cpu", seed=seed)
+    methods = {
+        "model": lambda p, s, g: model.forecast_batch(p, s),
+        "model_gt_contacts": lambda p, s, g: model.forecast_batch(p, s, future_contacts=g),
+    }
+    nocontact = weights / "motion_nocontact_lite.safetensors"
+    if nocontact.exists():
+        ablation = Forecaster.from_files(None, nocontact, device="cpu", seed=seed)
+        methods["model_without_contacts"] = lambda p, s, g: ablation.forecast_batch(p, s)
+    sk, contact = model.skeleton, model.meta.contact
+    for b in (ZeroVelocity(sk, contact=contact), ConstantVelocity(sk, contact=contact),
+              DampedConstantVelocity(sk, contact=contact)):
+        methods[b.name] = lambda p, s, g, b=b: b.forecast_batch(p, s)
+    return model, methods
 
 
-def markdown(res: dict) -> str:
-    """The results as Markdown tables."""
-    def table(rows: dict) -> list[str]:
-        head = "| method | " + " | ".join(f"path {c}" for c in _COLUMNS) + " | " + \
-               " | ".join(f"pose {c}" for c in _COLUMNS) + " |"
-        lines = [head, "|" + "---|" * (1 + 2 * len(_COLUMNS))]
-        for name, r in rows.items():
-            if not isinstance(r, dict) or "path" not in r:
-                continue
-            cells = [f"{r['path'].get(c, float('nan')):.1f}" for c in _COLUMNS] + \
-                    [f"{r['pose'].get(c, float('nan')):.1f}" for c in _COLUMNS]
-            lines.append(f"| {name} | " + " | ".join(cells) + " |")
-        return lines
-    out = ["## Acceptance", "", "| criterion | holds | figures |", "|---|---|---|"]
-    out += [f"| {c} | {'yes' if ok else '**no**'} | {fig} |" for c, ok, fig in acceptance(res)]
-    out += ["", f"## Forecast error (mm), {res['windows']} test windows", ""] + table(res["overall"])
-    for tag, rows in res["per_behaviour"].items():
-        out += ["", f"### {tag} ({rows['windows']} windows)", ""] + table(rows)
-    if res["contact_quality"]:
-        out += ["", "## Contact quality (future frames, against the generator's labels)", "",
-                "| predictor | precision | recall | F1 | F1 vs true-map flags | contact-point error (mm) "
-                "| future map MSE |",
-                "|---|---|---|---|---|---|---|"]
-        for k, q in res["contact_quality"].items():
-            out.append(f"| {k} | {q['precision']:.3f} | {q['recall']:.3f} | {q['f1']:.3f} | "
-                       f"{q['f1_vs_true_map_flags']:.3f} | "
-                       f"{q['contact_point_error_mm']:.1f} | {q['future_map_mse']:.5f} |")
-    out += ["", "## Physical plausibility of the predicted motion", "",
-            "| method | stance slide mean (mm/frame) | p95 | depth below surface mean (mm) | max "
-            "| frames > 2 cm deep (%) |",
-            "|---|---|---|---|---|---|"]
-    for name, p in res["plausibility"].items():
-        out.append(f"| {name} | {p['stance_slide_mm_per_frame_mean']:.2f} | {p['stance_slide_mm_per_frame_p95']:.2f} | "
-                   f"{p['depth_below_surface_mm_mean']:.2f} | {p['depth_below_surface_mm_max']:.1f} | "
-                   f"{p['frames_deeper_than_2cm_pct']:.2f} |")
-    return "\n".join(out) + "\n"
-
-
-def plot(res: dict, path: Path, fps: float = 30.0) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for name, per in res["_per_frame"].items():
-        t = (np.arange(len(per["path"])) + 1) / fps
-        axes[0].plot(t, per["path"], label=name)
-        axes[1].plot(t, per["pose"], label=name)
-    for ax, title in zip(axes, ("path error (mm)", "pose error (mm)")):
-        ax.set_xlabel("horizon (s)")
-        ax.set_title(title)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+def evaluate_folder(folder, split: str, model: Forecaster, methods: dict, a, stride: int) -> dict:
+    """One evaluation set: the windows of `<folder>/<split>/*.npz`, one every `stride` frames."""
+    from .data.sequence_io import load_split
+    from .data.windows import WindowDataset
+    ds = WindowDataset(load_split(folder, split), num_points=a.num_points or model.meta.num_points,
+                       radius=model.meta.radius, stride=stride, train=False, seed=a.seed)
+    clusters = ds.items[:, 0]
+    if a.max_windows:
+        ds = torch.utils.data.Subset(ds, range(min(a.max_windows, len(ds))))
+    tags = getattr(ds, "dataset", ds).behaviour_names or ()
+    return evaluate(ds, methods, model.skeleton, batch_size=a.batch_size, tags=tuple(tags),
+                    contact=model.meta.contact, progress=not a.no_progress, clusters=clusters)
 
 
 def main(argv=None) -> None:
-    from .data.sequence_io import load_synthetic
-    from .data.windows import WindowDataset
-    ap = argparse.ArgumentParser(description="Evaluate the forecaster and the baselines on the test split.")
-    ap.add_argument("--data", required=True)
+    from .evaluation_report import markdown, plot
+    ap = argparse.ArgumentParser(description="Evaluate the forecaster and the baselines on the test splits.")
+    ap.add_argument("--data", action="append", default=[], metavar="DIR[:SPLIT,...[:STRIDE]]",
+                    help="a folder of sequence files, the splits to score (default: test) and the frames "
+                         "between windows (default: --stride); repeat it for several sets, e.g. "
+                         "--data data/synthetic --data data/cmu:val,test:5")
     ap.add_argument("--weights", default=str(WEIGHTS_DIR), help="folder with contact_lite, motion_lite "
                     "and motion_nocontact_lite .safetensors")
     ap.add_argument("--out", default="results")
-    ap.add_argument("--split", choices=["test", "train"], default="test",
-                    help="which split of --data (a held-out data set's train split serves as validation)")
     ap.add_argument("--num-points", type=int, default=0, help="scene points per window (default: the "
                     "checkpoint's N)")
-    ap.add_argument("--stride", type=int, default=15)
-    ap.add_argument("--max-windows", type=int, default=0)
+    ap.add_argument("--stride", type=int, default=15, help="frames between window starts (default of --data)")
+    ap.add_argument("--max-windows", type=int, default=0, help="at most this many windows per set")
     ap.add_argument("--batch-size", type=int, default=8)
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-progress", action="store_true")
     a = ap.parse_args(argv)
+    if not a.data:
+        ap.error("give at least one --data folder")
     if a.threads:
         torch.set_num_threads(a.threads)
-    w = Path(a.weights)
-    model = Forecaster.from_files(w / "contact_lite.safetensors", w / "motion_lite.safetensors",
-                                  device="cpu", seed=a.seed)
-    ds = WindowDataset(load_synthetic(a.data, a.split), num_points=a.num_points or model.meta.num_points,
-                       radius=model.meta.radius, stride=a.stride, train=False, seed=a.seed)
-    if a.max_windows:
-        ds = torch.utils.data.Subset(ds, range(min(a.max_windows, len(ds))))
-    sk = model.skeleton
-    methods = {
-        "model": lambda p, s, g: model.forecast_batch(p, s),
-        "model_gt_contacts": lambda p, s, g: model.forecast_batch(p, s, future_contacts=g),
-    }
-    nocontact = w / "motion_nocontact_lite.safetensors"
-    if nocontact.exists():
-        ablation = Forecaster.from_files(None, nocontact, device="cpu", seed=a.seed)
-        methods["model_without_contacts"] = lambda p, s, g: ablation.forecast_batch(p, s)
-    for b in (ZeroVelocity(sk, contact=model.meta.contact), ConstantVelocity(sk, contact=model.meta.contact),
-              DampedConstantVelocity(sk, contact=model.meta.contact)):
-        methods[b.name] = lambda p, s, g, b=b: b.forecast_batch(p, s)
-    tags = getattr(ds, "dataset", ds).behaviour_names or ()
-    res = evaluate(ds, methods, sk, batch_size=a.batch_size, tags=tuple(tags),
-                   contact=model.meta.contact,
-                   progress=not a.no_progress)
+    model, methods = methods_of(Path(a.weights), a.seed)
+    sets = {}
+    for spec in a.data:
+        folder, _, rest = spec.partition(":")
+        splits, _, stride = rest.partition(":")
+        if stride and not (stride.isdigit() and int(stride) > 0):
+            ap.error(f"--data {spec}: the stride after the second ':' must be a positive whole number")
+        for split in (splits or "test").split(","):
+            title = f"{Path(folder).name} {split}"
+            print(f"evaluating {title} ...", flush=True)
+            sets[title] = evaluate_folder(folder, split, model, methods, a, int(stride or a.stride))
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    md = markdown(res)
+    md = markdown(sets)
     print(md)
     (out / "evaluation.md").write_text(md)
-    (out / "evaluation.json").write_text(json.dumps(res, indent=1))
-    plot(res, out / "error_vs_horizon.png")
+    (out / "evaluation.json").write_text(json.dumps({"sets": sets}, indent=1))
+    plot(sets, out / "error_vs_horizon.png")
     print(f"wrote {out / 'evaluation.md'}, {out / 'evaluation.json'}, {out / 'error_vs_horizon.png'}")
 
 

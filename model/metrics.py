@@ -39,3 +39,34 @@ def error_table(pred: np.ndarray, true: np.ndarray, root: int, fps: float = 30.0
     """{"path": {...}, "pose": {...}} for a batch of forecasts [B, T, J, 3]."""
     return {"path": at_horizons(path_error(pred, true, root).mean(0), fps),
             "pose": at_horizons(pose_error(pred, true, root).mean(0), fps)}
+
+
+def horizon_columns(per_window: np.ndarray, fps: float = 30.0) -> dict[str, np.ndarray]:
+    """per_window: [W, T] errors → the columns of `at_horizons` per window: {"0.5s": [W], …, "mean": [W]}."""
+    out = {}
+    for s in HORIZONS_S:
+        i = int(round(s * fps)) - 1
+        if i < per_window.shape[1]:
+            out[f"{s:.1f}s"] = per_window[:, i]
+    out["mean"] = per_window.mean(axis=1)
+    return out
+
+
+def bootstrap_intervals(per_window: np.ndarray, clusters: np.ndarray, fps: float = 30.0, draws: int = 2000,
+                        level: float = 0.95, seed: int = 0) -> dict[str, list[float]]:
+    """95 % intervals of the `at_horizons` means by the cluster bootstrap: whole clips (`clusters`, one id
+    per window) are drawn with replacement, since overlapping windows of one clip are not independent.
+    per_window [W, T] → {"0.5s": [lo, hi], …, "mean": [lo, hi]}; NaN bounds from fewer than two clips."""
+    cols = horizon_columns(per_window, fps)
+    ids, inverse = np.unique(np.asarray(clusters), return_inverse=True)
+    if len(ids) < 2:
+        return {name: [float("nan"), float("nan")] for name in cols}
+    values = np.stack(list(cols.values()), 1)                                  # [W, K]
+    sums = np.zeros((len(ids), values.shape[1]))
+    np.add.at(sums, inverse, values)
+    counts = np.bincount(inverse, minlength=len(ids)).astype(float)           # [C]
+    rng = np.random.default_rng(seed)
+    weights = rng.multinomial(len(ids), np.full(len(ids), 1.0 / len(ids)), size=draws).astype(float)  # [D, C]
+    means = (weights @ sums) / np.maximum(weights @ counts, 1.0)[:, None]    # [D, K]
+    lo, hi = np.percentile(means, [50 * (1 - level), 50 * (1 + level)], axis=0)
+    return {name: [float(a), float(b)] for name, a, b in zip(cols, lo, hi)}

@@ -25,8 +25,8 @@ from torch.utils.data import DataLoader, DistributedSampler
 from .checkpoint import CheckpointMeta, load_state, read_checkpoint, read_meta, save_checkpoint
 from .contact import ContactSpec, contact_maps
 from .contact_net import ContactNet, ContactNetConfig, contact_loss
-from .data.motion_windows import MotionWindows, file_digest
-from .data.sequence_io import load_synthetic
+from .data.motion_windows import MotionWindows
+from .data.sequence_io import file_digest, load_split
 from .data.windows import WindowDataset
 from .distributed import Distributed, convert_batchnorm
 from .motion_net import MotionNet, MotionNetConfig, motion_loss
@@ -38,7 +38,9 @@ def parse_args(argv=None):
     ap = argparse.ArgumentParser(description="Train the contact (stage 1) or motion (stage 2) network.")
     ap.add_argument("--stage", choices=["contact", "motion"], required=True)
     ap.add_argument("--config", choices=["lite", "paper"], default="lite")
-    ap.add_argument("--data", required=True, help="folder of sequence files (its train split is used)")
+    ap.add_argument("--data", required=True, action="append",
+                    help="folder of sequence files (its train split is used); repeat it to train on several "
+                         "together, e.g. the synthetic world and real clips (--data data/synthetic --data data/cmu)")
     ap.add_argument("--out", required=True, help="run folder for checkpoints and logs")
     ap.add_argument("--no-contact", action="store_true", help="stage 2 without contacts (the ablation)")
     ap.add_argument("--contacts", choices=["gt", "mix"], default="gt",
@@ -118,7 +120,7 @@ def checkpoint_meta(args, cfg, skeleton, epoch, steps, contact: ContactSpec) -> 
     return CheckpointMeta(stage=args.stage, config=cfg.to_dict(), skeleton=skeleton.name,
                           past=cfg.past, future=cfg.future, num_points=args.num_points, **asdict(contact),
                           extra={"epoch": epoch, "steps": steps, "config_name": args.config,
-                                 "data": Path(args.data).name, "command": " ".join(sys.argv),
+                                 "data": "+".join(Path(d).name for d in args.data), "command": " ".join(sys.argv),
                                  "recipe": recipe(args)})
 
 
@@ -133,7 +135,8 @@ def training_items(args, d: Distributed, out: Path, contact: ContactSpec):
         stage1 = ContactNet(ContactNetConfig.from_dict(c_meta.config))
         load_state(stage1, tensors, args.contact_weights)
         stage1_id = file_digest(args.contact_weights)
-    windows = WindowDataset(load_synthetic(args.data, "train"), num_points=args.num_points, radius=contact.radius,
+    sequences = [seq for folder in args.data for seq in load_split(folder, "train")]
+    windows = WindowDataset(sequences, num_points=args.num_points, radius=contact.radius,
                             stride=args.stride, train=args.stage == "contact", seed=args.seed)
     if args.stage == "contact":
         return windows

@@ -154,17 +154,24 @@ def clip_name(path) -> str:
     return name.removesuffix(".gz").rsplit(".", 1)[0]
 
 
-def load_mocap(path, correspondence=None, asf=None) -> MotionSequence:
+def load_mocap(path, correspondence=None, asf=None, fps: float | None = None, scale: float = 1.0) -> MotionSequence:
     """A motion-capture clip as a grounded 30 fps SMPL-X 22-joint sequence on a floor patch.
 
     correspondence: None (found from the joint names), a `Correspondence`, or a JSON file's path.
-    asf: the skeleton of an AMC motion (default: the subject's .asf beside it)."""
+    asf: the skeleton of an AMC motion (default: the subject's .asf beside it).
+    fps: the capture rate where the file does not say it or says it wrongly (AMC files carry none:
+    120 is assumed). scale: a size correction on top of the unit, for a file a converter scaled."""
+    if fps is not None and not (np.isfinite(fps) and fps > 0):
+        raise ValueError(f"{path}: the frame rate must be a positive number, not {fps!r}")
+    if not (np.isfinite(scale) and scale > 0):
+        raise ValueError(f"{path}: the scale must be a positive number, not {scale!r}")
     motion = read_skeleton_motion(path, asf)
+    motion.fps = float(fps) if fps is not None else motion.fps
     corr = _correspondence(motion, correspondence)
     missing = corr.missing(motion.joints)
     if missing:
         raise ValueError(f"{path}: {corr.name} needs joints the file lacks: {', '.join(missing)}")
-    joints = to_smplx22(motion, corr) * metres_per_unit(motion, corr)
+    joints = to_smplx22(motion, corr) * (metres_per_unit(motion, corr) * scale)
     joints = y_up_to_z_up(joints) if corr.up == "y" else joints
     joints = drop_leading_jumps(drop_tpose_frame(joints, corr.tpose_first_frame), motion.fps)
     joints = resample(joints, motion.fps)

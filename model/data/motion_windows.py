@@ -15,7 +15,6 @@ Item (torch float32, window frame turned by a random yaw and shifted, as `Window
 """
 from __future__ import annotations
 
-import hashlib
 import os
 from pathlib import Path
 
@@ -27,15 +26,6 @@ from ..skeleton import to_model_pose
 from .windows import WindowDataset, random_turn
 
 _CACHE_VERSION = 1
-
-
-def file_digest(path) -> str:
-    """sha256 of a file's bytes (identifies the stage-1 weights a cache was built with)."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 class MotionWindows(torch.utils.data.Dataset):
@@ -61,7 +51,8 @@ class MotionWindows(torch.utils.data.Dataset):
         self.true_contacts = self.stage1_contacts = None
         if not use_contact:
             return
-        key = {"version": _CACHE_VERSION, "items": windows.items.tolist(), "num_points": windows.num_points,
+        key = {"version": _CACHE_VERSION, "items": windows.items.tolist(), "sequences": windows.names,
+               "num_points": windows.num_points,
                "radius": windows.radius, "seed": windows.seed, "distance": contact.contact_distance,
                "sigma": contact.sigma,
                "stage1": stage1_id if stage1 is not None else ""}

@@ -38,6 +38,7 @@ exported Y up. Scans are voxel-averaged to 2 cm, the density of the other source
 """
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import re
@@ -89,6 +90,15 @@ class MotionSequence:
     @property
     def frames(self) -> int:
         return len(self.joints)
+
+
+def file_digest(path) -> str:
+    """The SHA-256 of a file's bytes, hex (a data file against a split, the weights a cache was built with)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
 
 def _npy_bytes(a: np.ndarray) -> bytes:
@@ -171,13 +181,17 @@ def _split_name(split: str) -> str:
     return split
 
 
-def load_synthetic(root, split: str) -> list[MotionSequence]:
-    """All sequences of a generated data set's split (`<root>/<split>/*.npz`, sorted)."""
-    folder = Path(root) / _split_name(split)
+def load_split(root, split: str) -> list[MotionSequence]:
+    """All sequences of a data set's split, `<root>/<split>/*.npz` sorted: the synthetic world's train and
+    test (`python -m model.data.synthetic`), real clips' train, val and test (`python -m model.data.cmu`)."""
+    if split not in ("train", "val", "test"):
+        raise ValueError(f"split must be 'train', 'val' or 'test', not {split!r}")
+    folder = Path(root) / split
     files = sorted(folder.glob("*.npz"))
     if not files:
         raise FileNotFoundError(f"no sequence files in {folder}: generate them with "
-                                f"`python -m model.data.synthetic --out {root}`")
+                                f"`python -m model.data.synthetic --out {root}` (or `python -m model.data.cmu "
+                                f"convert --out {root}` for real clips)")
     return [load_sequence(f) for f in files]
 
 

@@ -57,7 +57,10 @@ class WindowDataset(torch.utils.data.Dataset):
         self.train, self.translation, self.seed = train, float(translation), seed
         self.epoch = 0
         self.with_contacts = all(s.contact_joint_point is not None for s in sequences)
-        self.with_behaviour = all(s.behaviour is not None for s in sequences)
+        # Behaviour tags only where every sequence has them under the same names (not a synthetic and
+        # a real set together: the generator's behaviours are not a clip's motion types).
+        self.with_behaviour = (all(s.behaviour is not None for s in sequences)
+                               and len({s.behaviour_names for s in sequences}) == 1)
         self.behaviour_names = sequences[0].behaviour_names if self.with_behaviour else None
         self.names = [s.name for s in sequences]
         length = past + future

@@ -80,16 +80,20 @@ def weights(tmp_path_factory):
 def test_evaluate_writes_every_table_for_every_method(weights, tmp_path, capsys):
     evaluate.main(["--data", str(weights / "data"), "--weights", str(weights / "weights"),
                    "--out", str(tmp_path), "--max-windows", "6", "--threads", "1", "--no-progress"])
-    res = json.loads((tmp_path / "evaluation.json").read_text())
+    res = json.loads((tmp_path / "evaluation.json").read_text())["sets"]["data test"]
     methods = {"model", "model_gt_contacts", "model_without_contacts", "zero_velocity",
                "constant_velocity", "damped_constant_velocity"}
     assert set(res["overall"]) == methods and res["windows"] == 6
     for r in res["overall"].values():
         assert set(r["path"]) == set(r["pose"]) == {"0.5s", "1.0s", "1.5s", "2.0s", "mean"}
         assert all(np.isfinite(v) and v >= 0 for v in list(r["path"].values()) + list(r["pose"].values()))
+        for kind in ("path", "pose"):      # every mean has its interval over the set's clips, around it
+            assert set(r[f"{kind}_ci"]) == set(r[kind])
+            for c, (lo, hi) in r[f"{kind}_ci"].items():
+                assert (res["clips"] == 1 and np.isnan(lo) and np.isnan(hi)) or lo - 1e-6 <= r[kind][c] <= hi + 1e-6
     assert set(res["contact_quality"]) == {"stage1", "repeat_last_map"}
     assert set(res["plausibility"]) == methods
-    assert res["per_behaviour"] and all(set(v) - {"windows"} == methods for v in res["per_behaviour"].values())
+    assert res["per_behaviour"] and all(set(v) - {"windows", "clips"} == methods for v in res["per_behaviour"].values())
     md = (tmp_path / "evaluation.md").read_text()
     assert "| zero_velocity |" in md and "Contact quality" in md and "plausibility" in md
     assert md in capsys.readouterr().out

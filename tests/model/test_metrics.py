@@ -1,6 +1,6 @@
 import numpy as np
 
-from model.metrics import at_horizons, error_table, path_error, pose_error
+from model.metrics import at_horizons, bootstrap_intervals, error_table, horizon_columns, path_error, pose_error
 
 
 def _walk(t=60, j=3):
@@ -45,3 +45,22 @@ def test_error_table_grows_linearly_for_a_linearly_drifting_root():
     tab = error_table(pred, true, root=0)
     assert abs(tab["path"]["2.0s"] - 120.0) < 1e-2 and abs(tab["path"]["0.5s"] - 30.0) < 1e-2
     assert tab["pose"]["mean"] < 1e-3
+
+
+def test_horizon_columns_are_the_per_window_values_at_horizons_takes_means_of():
+    per = np.arange(2 * 60, dtype=float).reshape(2, 60)
+    cols = horizon_columns(per)
+    assert list(cols) == list(at_horizons(per.mean(0)))
+    assert cols["0.5s"].tolist() == [14.0, 74.0] and cols["mean"].tolist() == [29.5, 89.5]
+
+
+def test_the_bootstrap_draws_whole_clips_so_many_windows_of_one_clip_do_not_narrow_the_interval():
+    # Two clips: one of 50 windows with error 10, one of 50 with error 30. Drawn by clip, a resample
+    # is either clip alone (mean 10 or 30) or both (20): the interval spans 10..30. Drawn by window,
+    # the 100 windows would give a narrow interval around 20.
+    per = np.repeat([[10.0], [30.0]], 50, axis=0) * np.ones((1, 60))
+    by_clip = bootstrap_intervals(per, np.repeat([0, 1], 50), draws=4000)
+    by_window = bootstrap_intervals(per, np.arange(100), draws=4000)
+    assert by_clip["mean"] == [10.0, 30.0]
+    assert 17.0 < by_window["mean"][0] < 20.0 < by_window["mean"][1] < 23.0
+    assert np.isnan(bootstrap_intervals(per, np.zeros(100)).get("mean")).all()     # one clip: no interval

@@ -5,10 +5,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
 from model.checkpoint import read_checkpoint
+from model.data.mocap import floor_points
+from model.data.sequence_io import MotionSequence, load_split, save_sequence
 from model.motion_net import MotionNet, MotionNetConfig, motion_loss
 from model.skeleton import to_model_pose
 from model.world.synthetic import SyntheticConfig, generate_dataset
@@ -128,3 +131,24 @@ def test_two_gloo_processes_train_the_same_weights_as_one_process(data, tmp_path
     assert a.keys() == b.keys()
     assert diff(a, b) < 2e-6, diff(a, b)
     assert diff(a, c) > 1e-4, diff(a, c)      # the two extra steps did change the weights
+
+
+def test_training_mixes_a_synthetic_folder_and_a_folder_of_real_clips_on_a_floor(data, tmp_path):
+    # A real clip's sequence file: joints on a floor patch, no contact labels, a motion type as behaviour
+    # (what `python -m model.data.cmu convert` writes).
+    synthetic = load_split(data, "train")
+    clip = synthetic[0]
+    floor = floor_points(clip.joints)
+    real = tmp_path / "real"
+    (real / "train").mkdir(parents=True)
+    save_sequence(real / "train" / "07_01.npz", MotionSequence(
+        joints=clip.joints, scene_points=floor, skeleton="smplx22", fps=30.0, scene_id="07_01", name="07_01",
+        behaviour=np.zeros(clip.frames, np.int8), behaviour_names=("walk",)))
+    _train(data, tmp_path / "run", "--data", str(real), "--stage", "motion", "--epochs", "1", "--batch-size", "4",
+           "--max-steps", "2", "--threads", "1")
+    _, meta = read_checkpoint(tmp_path / "run" / "motion.safetensors")
+    assert meta.extra["data"] == f"{data.name}+real" and meta.extra["steps"] == 2
+    key = torch.load(tmp_path / "run" / "motion_windows.pt", weights_only=False)["key"]
+    assert key["sequences"] == [s.name for s in synthetic] + ["07_01"]
+    per_clip = {i: n for i, n in zip(*np.unique(np.array(key["items"])[:, 0], return_counts=True))}
+    assert per_clip[len(synthetic)] == per_clip[0]      # the real clip gives as many windows as its twin

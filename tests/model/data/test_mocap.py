@@ -89,3 +89,18 @@ def test_an_unknown_skeleton_asks_for_a_correspondence_file(tmp_path):
                     " End Site\n {\n  OFFSET 0 1 0\n }\n}\nMOTION\nFrames: 1\nFrame Time: 0.01\n0 0 0\n")
     with pytest.raises(ValueError, match="correspondence"):
         load_mocap(path)
+
+
+def test_a_given_capture_rate_and_scale_override_the_file(tmp_path):
+    path = _bvh(tmp_path / "walk.bvh", frames=121)           # 1 s at the 120 fps the header says
+    plain = load_mocap(path)
+    slower = load_mocap(path, fps=60.0, scale=1.3)           # the true rate is 60: the clip lasts 2 s
+    # 120 frames after the T-pose: 119/120 s give 30 frames at 30 fps, 119/60 s give 60
+    assert (len(plain.joints), len(slower.joints)) == (30, 60)
+    leg = lambda s: np.linalg.norm(_j(s, "left_hip") - _j(s, "left_knee"), axis=-1).mean()   # noqa: E731
+    assert leg(slower) == pytest.approx(1.3 * leg(plain), rel=1e-4)
+    speed = lambda s: np.linalg.norm(_j(s, "pelvis")[-1] - _j(s, "pelvis")[0]) / ((len(s.joints) - 1) / 30)  # noqa: E731
+    assert speed(slower) == pytest.approx(1.3 / 2 * speed(plain), rel=0.02)
+    for bad in ({"fps": 0.0}, {"fps": float("nan")}, {"scale": -1.0}):
+        with pytest.raises(ValueError, match="positive"):
+            load_mocap(path, **bad)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from model.data.sequence_io import MotionSequence, load_sequence, load_synthetic, save_sequence
+from model.data.sequence_io import MotionSequence, load_sequence, load_split, save_sequence
 from model.data.synthetic import main
 
 FAST = ["--min-seconds", "4", "--max-seconds", "5", "--quiet"]
@@ -30,15 +30,15 @@ def test_the_same_seed_writes_identical_files_with_any_number_of_workers(tmp_pat
 def test_another_seed_gives_other_scenes_and_motion(tmp_path):
     main(["--out", str(tmp_path / "a"), "--sequences", "1", "--seed", "1", "--workers", "1", *FAST])
     main(["--out", str(tmp_path / "b"), "--sequences", "1", "--seed", "2", "--workers", "1", *FAST])
-    x = load_synthetic(tmp_path / "a", "train")[0]
-    y = load_synthetic(tmp_path / "b", "train")[0]
+    x = load_split(tmp_path / "a", "train")[0]
+    y = load_split(tmp_path / "b", "train")[0]
     assert x.joints.shape != y.joints.shape or not np.allclose(x.joints, y.joints)
 
 
 def test_train_and_test_splits_hold_different_scenes(tmp_path):
     out = tmp_path / "d"
     main(["--out", str(out), "--sequences", "4", "--per-scene", "2", "--test-every", "2", "--workers", "2", *FAST])
-    train, test = load_synthetic(out, "train"), load_synthetic(out, "test")
+    train, test = load_split(out, "train"), load_split(out, "test")
     assert len(train) == 2 and len(test) == 2                     # scene 0 -> train, scene 1 -> test
     assert {s.scene_id for s in train}.isdisjoint({s.scene_id for s in test})
     index = json.loads((out / "index.json").read_text())
@@ -63,7 +63,7 @@ def test_generated_files_hold_the_documented_arrays(tmp_path):
 
 def test_scene_points_are_about_2_cm_apart_near_the_path(tmp_path):
     main(["--out", str(tmp_path), "--sequences", "1", "--workers", "1", *FAST])
-    seq = load_synthetic(tmp_path, "train")[0]
+    seq = load_split(tmp_path, "train")[0]
     floor = seq.scene_points[np.abs(seq.scene_points[:, 2]) < 1e-4]      # the ground floor, z = 0
     lo = floor[:, :2].min(0) + 0.5
     patch = floor[np.all((floor[:, :2] >= lo) & (floor[:, :2] <= lo + 0.5), 1)]

@@ -1,0 +1,136 @@
+"""The evaluation's report: the acceptance criteria, Markdown tables with 95 % intervals, the plot.
+
+`model.evaluate` computes one results dictionary per evaluation set (the synthetic test split, the
+real validation and test splits); this module turns them into `evaluation.md` and the PNG.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+_COLUMNS = ("0.5s", "1.0s", "1.5s", "2.0s", "mean")
+
+
+def acceptance(res: dict) -> list[tuple[str, bool, str]]:
+    """The shipped weights' acceptance criteria (model/weights/MODEL_CARD.md) on these results:
+    (criterion, holds, the figures)."""
+    o, out = res["overall"], []
+
+    def get(name, kind, col):
+        return o[name][kind][col] if name in o else float("nan")
+
+    cv_mean, cv_2s = get("constant_velocity", "path", "mean"), get("constant_velocity", "path", "2.0s")
+    m_mean, m_2s = get("model", "path", "mean"), get("model", "path", "2.0s")
+    out.append(("mean path error <= 0.85 x constant velocity", m_mean <= 0.85 * cv_mean,
+                f"{m_mean:.1f} vs 0.85 x {cv_mean:.1f} = {0.85 * cv_mean:.1f} mm"))
+    out.append(("path error at 2.0 s <= 0.85 x constant velocity", m_2s <= 0.85 * cv_2s,
+                f"{m_2s:.1f} vs 0.85 x {cv_2s:.1f} = {0.85 * cv_2s:.1f} mm"))
+    zv_pose, m_pose = get("zero_velocity", "pose", "mean"), get("model", "pose", "mean")
+    out.append(("mean pose error <= 0.85 x zero velocity", m_pose <= 0.85 * zv_pose,
+                f"{m_pose:.1f} vs 0.85 x {zv_pose:.1f} = {0.85 * zv_pose:.1f} mm"))
+    gt, wo = get("model_gt_contacts", "path", "mean"), get("model_without_contacts", "path", "mean")
+    out.append(("mean path: ground-truth contacts <= predicted contacts < w/o contact", gt <= m_mean < wo,
+                f"{gt:.1f} <= {m_mean:.1f} < {wo:.1f} mm"))
+    cq = res.get("contact_quality", {})
+    if "stage1" in cq and "repeat_last_map" in cq:
+        s1, rep = cq["stage1"], cq["repeat_last_map"]
+        out.append(("stage 1 future contact-map MSE < repeat the last map",
+                    s1["future_map_mse"] < rep["future_map_mse"],
+                    f"{s1['future_map_mse']:.3g} vs {rep['future_map_mse']:.3g}"))
+        out.append(("stage 1 contact F1 > repeat the last map", s1["f1"] > rep["f1"],
+                    f"{s1['f1']:.3f} vs {rep['f1']:.3f}"))
+    return out
+
+
+def _cell(r: dict, kind: str, col: str) -> str:
+    value = r[kind].get(col, float("nan"))
+    ci = r.get(f"{kind}_ci", {}).get(col)
+    if ci is None or not np.all(np.isfinite(ci)):
+        return f"{value:.1f}"
+    return f"{value:.1f} ({ci[0]:.0f}–{ci[1]:.0f})"
+
+
+def error_table(rows: dict) -> list[str]:
+    """One row per method: path and pose error at each horizon and the mean, with 95 % intervals."""
+    head = "| method | " + " | ".join(f"path {c}" for c in _COLUMNS) + " | " + \
+           " | ".join(f"pose {c}" for c in _COLUMNS) + " |"
+    lines = [head, "|" + "---|" * (1 + 2 * len(_COLUMNS))]
+    for name, r in rows.items():
+        if isinstance(r, dict) and "path" in r:
+            cells = [_cell(r, "path", c) for c in _COLUMNS] + [_cell(r, "pose", c) for c in _COLUMNS]
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def set_markdown(res: dict, title: str, level: str = "##") -> list[str]:
+    """One evaluation set: acceptance, the overall and per-behaviour tables, contact quality, plausibility."""
+    sub = level + "#"
+    out = [f"{level} {title}", "", f"{res['windows']} windows from {res.get('clips', '?')} clips; each cell is "
+           "the mean (mm) and its bootstrap 95 % interval over clips.", "",
+           f"{sub} Acceptance", "", "| criterion | holds | figures |", "|---|---|---|"]
+    out += [f"| {c} | {'yes' if ok else '**no**'} | {fig} |" for c, ok, fig in acceptance(res)]
+    out += ["", f"{sub} Forecast error (mm), all {res['windows']} windows", ""] + error_table(res["overall"])
+    for tag, rows in res["per_behaviour"].items():
+        clips = f", {rows['clips']} clips" if "clips" in rows else ""
+        out += ["", f"{sub} {tag} ({rows['windows']} windows{clips})", ""] + error_table(rows)
+    if res["contact_quality"]:
+        out += ["", f"{sub} Contact quality (future frames, against the generator's labels)", "",
+                "| predictor | precision | recall | F1 | F1 vs true-map flags | contact-point error (mm) "
+                "| future map MSE |",
+                "|---|---|---|---|---|---|---|"]
+        for k, q in res["contact_quality"].items():
+            out.append(f"| {k} | {q['precision']:.3f} | {q['recall']:.3f} | {q['f1']:.3f} | "
+                       f"{q['f1_vs_true_map_flags']:.3f} | "
+                       f"{q['contact_point_error_mm']:.1f} | {q['future_map_mse']:.5f} |")
+    out += ["", f"{sub} Physical plausibility of the predicted motion", "",
+            "| method | stance slide mean (mm/frame) | p95 | depth below surface mean (mm) | max "
+            "| frames > 2 cm deep (%) |",
+            "|---|---|---|---|---|---|"]
+    for name, p in res["plausibility"].items():
+        out.append(f"| {name} | {p['stance_slide_mm_per_frame_mean']:.2f} | {p['stance_slide_mm_per_frame_p95']:.2f} | "
+                   f"{p['depth_below_surface_mm_mean']:.2f} | {p['depth_below_surface_mm_max']:.1f} | "
+                   f"{p['frames_deeper_than_2cm_pct']:.2f} |")
+    return out
+
+
+def summary_table(sets: dict[str, dict]) -> list[str]:
+    """Every set in one table: windows, and the model against the baselines (mean path and pose, mm)."""
+    names = ("model", "zero_velocity", "constant_velocity", "damped_constant_velocity")
+    out = ["| set | windows | clips | " + " | ".join(f"{n} path / pose" for n in names) + " |",
+           "|" + "---|" * (3 + len(names))]
+    for title, res in sets.items():
+        o = res["overall"]
+        cells = [f"{o[n]['path']['mean']:.0f} / {o[n]['pose']['mean']:.0f}" if n in o else "–" for n in names]
+        out.append(f"| {title} | {res['windows']} | {res.get('clips', '?')} | " + " | ".join(cells) + " |")
+    return out
+
+
+def markdown(sets: dict[str, dict]) -> str:
+    """The whole report: a summary over the sets, then each set's tables."""
+    out = ["# Evaluation", "", "Mean path and pose error (mm) over the 2 s forecast, per set:", ""]
+    out += summary_table(sets)
+    for title, res in sets.items():
+        out += [""] + set_markdown(res, title)
+    return "\n".join(out) + "\n"
+
+
+def plot(sets: dict[str, dict], path: Path, fps: float = 30.0) -> None:
+    """Error against horizon: one row of (path, pose) panels per set."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(len(sets), 2, figsize=(11, 3.6 * len(sets)), squeeze=False)
+    for row, (title, res) in zip(axes, sets.items()):
+        for name, per in res["_per_frame"].items():
+            t = (np.arange(len(per["path"])) + 1) / fps
+            row[0].plot(t, per["path"], label=name)
+            row[1].plot(t, per["pose"], label=name)
+        for ax, what in zip(row, ("path error (mm)", "pose error (mm)")):
+            ax.set_xlabel("horizon (s)")
+            ax.set_title(f"{title}: {what}")
+            ax.grid(alpha=0.3)
+        row[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
