@@ -1,7 +1,7 @@
 """The evaluation's report: the acceptance criteria, Markdown tables with 95 % intervals, the plot.
 
 `model.evaluate` computes one results dictionary per evaluation set (the synthetic test split, the
-real validation and test splits); this module turns them into `evaluation.md` and the PNG.
+real validation and test splits); this module turns them into the Markdown report and the PNG.
 """
 from __future__ import annotations
 

@@ -30,7 +30,7 @@ from .sequence_io import MotionSequence, file_digest, save_sequence
 
 SPLIT_FILE = Path(__file__).with_name("splits") / "cmu.json"
 SPLITS = ("train", "val", "test")
-TYPES = ("walk", "run", "jump", "climb/playground", "dance", "other")   # INDEX.md's motion types
+TYPES = ("walk", "run", "jump", "climb/playground", "dance", "other")   # the motion types of the collection index
 PLAYGROUND_SUBJECT = "01"
 PLAYGROUND_TRIALS = {"train": range(1, 11), "val": range(11, 13), "test": range(13, 15)}
 SUBJECT_SPLIT = {
@@ -54,7 +54,7 @@ def assign_split(subject: str, trial: int) -> str | None:
 
 
 def read_index(root) -> list[dict]:
-    """The clip table of the collection's INDEX.md: subject, trial, type, format and fps per clip."""
+    """The clip table of the collection index (the INDEX file in its folder): subject, trial, type, format, fps."""
     rows = []
     for line in (Path(root) / "INDEX.md").read_text().splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]

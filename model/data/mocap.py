@@ -26,10 +26,14 @@ STATURE = 1.70                 # metres: the body size unit detection aims at
 PLAUSIBLE_STATURE = (1.2, 2.2)  # metres: a flavour's usual unit is kept when it gives a stature in here
 STATURE_PER_CHAIN = 1.14       # stature / (head-pelvis + pelvis-ankle chain), the SMPL-X template's ratio
 CANDIDATE_UNITS = (1.0, 0.01, CMU_UNIT, 0.0254, 0.001)    # metres per unit: m, cm, CMU, inch, mm
-MAX_ROOT_SPEED = 12.0          # m/s: a pelvis moving faster between the first frames is a conversion glitch
+JUMP_FACTOR = 2.0              # a joint faster than this x the clip's p99 joint speed in its first frames: a glitch
+MIN_JUMP_SPEED = 6.0           # m/s: ...and at least this fast
 TPOSE_ARM_SLOPE = 0.25         # |vertical| / length of shoulder->wrist below this on both arms: a T-pose
 STILL_SPEED = 0.25             # m/s: a foot slower than this is resting
-FLOOR_PERCENTILE = 10          # of the resting feet's lowest joint heights
+FLOOR_PERCENTILE = 10          # of the resting feet's lowest joint heights at the ground level
+FLOOR_LEVEL = 0.02             # metres: resting heights are grouped in levels this far apart
+FLOOR_SPREAD = 4               # levels above the ground level that still count as resting on it
+FLOOR_SUPPORT = 0.5            # seconds of resting feet (both feet together) that make a level the ground
 FLOOR_MARGIN = 1.0             # metres of floor around the path
 FLOOR_POINTS = 4096            # about this many floor points
 
@@ -96,11 +100,15 @@ def drop_tpose_frame(joints: np.ndarray, flavour_adds_one: bool) -> np.ndarray:
 
 
 def drop_leading_jumps(joints: np.ndarray, fps: float, within: float = 0.25) -> np.ndarray:
-    """Without the first frames up to the last pelvis jump (faster than a person moves) in the first
-    `within` seconds: some cgspeed conversions start with frames at another place; joints [F, 22, 3] m."""
-    pelvis = joints[:, SMPLX22.index("pelvis")]
-    speed = np.linalg.norm(np.diff(pelvis, axis=0), axis=-1) * fps                 # [F-1]
-    jumps = np.flatnonzero(speed[:int(within * fps)] > MAX_ROOT_SPEED)
+    """Without the first frames up to the last jump in the first `within` seconds: a joint faster than
+    `JUMP_FACTOR` x the clip's own 99th-percentile speed after them (people do not move faster at the
+    start of a take). Some cgspeed conversions start with frames at another place, and most blend from
+    their T-pose into the motion over a few frames. joints [F, 22, 3] metres."""
+    speed = np.linalg.norm(np.diff(joints, axis=0), axis=-1).max(axis=1) * fps       # [F-1], fastest joint
+    head = int(within * fps)
+    later = speed[head:]
+    limit = max(MIN_JUMP_SPEED, JUMP_FACTOR * float(np.percentile(later, 99))) if len(later) else MIN_JUMP_SPEED
+    jumps = np.flatnonzero(speed[:head] > limit)
     return joints[jumps[-1] + 1:] if len(jumps) else joints
 
 
@@ -117,8 +125,12 @@ def resample(joints: np.ndarray, fps: float, target: float = FPS) -> np.ndarray:
 
 
 def floor_height(joints: np.ndarray, fps: float = FPS) -> float:
-    """The height the feet rest on: a low percentile of each foot's lowest joint (ankle, foot) over the
-    frames where that joint is nearly still; joints [F, 22, 3] metres Z up."""
+    """The height the feet rest on at ground level: each foot's lowest joint (ankle, foot) over the frames
+    where it is nearly still, grouped in 2 cm levels; the lowest level that holds the feet for at least
+    `FLOOR_SUPPORT` seconds (a few glitch frames below it are not the ground, a raised step or box above
+    it is not either), and a low percentile of the heights from that level to 8 cm above it (heel and toe
+    rest at slightly different heights). Clips without resting feet
+    (a run) take a low percentile of all their foot heights. joints [F, 22, 3] metres Z up."""
     heights, resting = [], []
     for side in ("left", "right"):
         foot = joints[:, [SMPLX22.index(f"{side}_ankle"), SMPLX22.index(f"{side}_foot")]]   # [F, 2, 3]
@@ -128,7 +140,17 @@ def floor_height(joints: np.ndarray, fps: float = FPS) -> float:
         heights.append(p[:, 2])
         resting.append(speed < STILL_SPEED)
     heights, resting = np.concatenate(heights), np.concatenate(resting)
-    return float(np.percentile(heights[resting] if resting.any() else heights, FLOOR_PERCENTILE))
+    rest, support = heights[resting], FLOOR_SUPPORT * fps
+    if len(rest) < support:
+        return float(np.percentile(heights, FLOOR_PERCENTILE))
+    level = np.floor(rest / FLOOR_LEVEL).astype(int)
+    for v in np.unique(level):
+        if (np.abs(level - v) <= 1).sum() >= support:
+            # the ground: this level and the resting heights just above it (a foot at rest on the floor
+            # spreads over a few centimetres between heel and toe strikes)
+            ground = (level >= v - 1) & (level <= v + FLOOR_SPREAD)
+            return float(np.percentile(rest[ground], FLOOR_PERCENTILE))
+    return float(np.percentile(rest, FLOOR_PERCENTILE))
 
 
 def floor_points(joints: np.ndarray, margin: float = FLOOR_MARGIN, count: int = FLOOR_POINTS) -> np.ndarray:

@@ -104,3 +104,27 @@ def test_a_given_capture_rate_and_scale_override_the_file(tmp_path):
     for bad in ({"fps": 0.0}, {"fps": float("nan")}, {"scale": -1.0}):
         with pytest.raises(ValueError, match="positive"):
             load_mocap(path, **bad)
+
+
+def test_the_floor_is_the_lowest_level_the_feet_rest_on_not_a_box_they_stand_on_longer_nor_a_glitch():
+    from model.data.mocap import floor_height
+    frames = 30 * 5
+    j = np.zeros((frames, 22, 3))
+    feet = [SMPLX22.index(f"{s}_{p}") for s in ("left", "right") for p in ("ankle", "foot")]
+    height = np.full(frames, 0.30)          # 4.3 s standing on a box 30 cm high (93 % of the clip)...
+    height[:21] = 0.0                       # ...after 0.7 s on the ground
+    height[40:46] = -0.20                   # six frames of a marker glitch, 20 cm below the ground
+    j[:, feet, 2] = height[:, None] + np.array([0.08, 0.0, 0.08, 0.0])   # ankle above the foot joint
+    assert floor_height(j) == pytest.approx(0.0, abs=1e-6)
+    assert floor_height(j[21:]) == pytest.approx(0.30, abs=1e-6)        # a clip all on the box: its top
+
+
+def test_the_blend_out_of_the_t_pose_is_dropped_with_the_first_frames_at_another_place():
+    from model.data.mocap import drop_leading_jumps
+    j = np.zeros((240, 22, 3))
+    j[:, :, 0] = np.arange(240)[:, None] / 120 * 1.2        # walking at 1.2 m/s
+    j[:3, 20, 2] += [1.5, 1.0, 0.5]                          # the wrist falls 1.5 m in 3 frames (54 m/s)
+    j[0] += 3.0                                              # and the first frame is somewhere else
+    out = drop_leading_jumps(j, 120.0)
+    assert len(out) == 240 - 3 and np.array_equal(out, j[3:])
+    assert np.array_equal(drop_leading_jumps(j[3:], 120.0), j[3:])
