@@ -108,7 +108,7 @@ evaluate: $(STAMP)
 	@test -f $(DATA)/index.json || $(PY) -m model.data.synthetic --out $(DATA) --sequences 300 --seed 0
 	@if [ -f $(CMU)/INDEX.md ]; then \
 	  $(MAKE) --no-print-directory real-data || exit 1; \
-	  real="--data $(REAL):val,test:10"; stats="--data $(REAL)"; \
+	  real="--data $(REAL):val,test:10"; stats="--data $(REAL) --data $(REAL):walk"; \
 	else echo "no CMU clips at $(CMU) (CMU=...): the synthetic set only"; fi; \
 	$(PY) -m model.evaluate --data $(DATA) $$real --weights model/weights --out results --no-progress && \
 	$(PY) -m model.world_stats $$stats --data $(DATA) --split train --out results

@@ -1,6 +1,6 @@
 """The statistics that show a world's habits, measured the same way on motion capture and on our synthetic world.
 
-    python -m model.world_stats --data data/cmu --data data/synthetic --split train --out results
+    python -m model.world_stats --data data/cmu --data data/cmu:walk --data data/synthetic --split train
 
 prints one Markdown table (a column per world) and writes results/world_statistics.{md,json,png}.
 Speeds are horizontal (xy) pelvis speeds in m/s, from central differences over 5 frames (t-2 to t+2);
@@ -345,16 +345,24 @@ def plot(by_world: dict[str, dict], path) -> None:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(prog="python -m model.world_stats", description=__doc__.split("\n")[0])
-    ap.add_argument("--data", action="append", required=True, help="a folder with <split>/*.npz (repeatable)")
+    ap.add_argument("--data", action="append", required=True, metavar="DIR[:TYPE]",
+                    help="a folder with <split>/*.npz, optionally only its sequences of one motion type "
+                         "(e.g. data/cmu:walk); repeat it for one column per world")
     ap.add_argument("--split", default="train", choices=["train", "val", "test"], help="which split (default train)")
     ap.add_argument("--out", default="results", help="folder for world_statistics.{md,json,png}")
     args = ap.parse_args(argv)
     by_world = {}
-    for folder in args.data:
-        name = Path(folder).resolve().name
+    for spec in args.data:
+        folder, _, kind = spec.partition(":")
+        sequences = load_split(folder, args.split)
+        if kind:      # the sequences of one motion type (a real clip's, or a generator behaviour at frame 0)
+            sequences = [s for s in sequences if s.behaviour is not None and s.behaviour_names[s.behaviour[0]] == kind]
+            if not sequences:
+                ap.error(f"--data {spec}: no sequence of type {kind!r} in {Path(folder) / args.split}")
+        name = Path(folder).resolve().name + (f" {kind}" if kind else "")
         if name in by_world:
-            name = f"{name} ({folder})"
-        by_world[name] = world_statistics(load_split(folder, args.split))
+            name = f"{name} ({spec})"
+        by_world[name] = world_statistics(sequences)
     table = markdown_table(by_world)
     print(table)
     out = Path(args.out)

@@ -291,3 +291,20 @@ def test_the_command_line_reads_any_split_folder_and_writes_the_three_files(tmp_
     assert (tmp_path / "out" / "world_statistics.png").stat().st_size > 0
     with pytest.raises(FileNotFoundError, match="no sequence files in"):
         main(["--data", str(tmp_path / "walkers"), "--out", str(tmp_path / "out")])   # no train/
+
+
+def test_a_column_can_hold_one_motion_type_of_a_folder(tmp_path, capsys):
+    types = ("walk", "dance")
+    folder = tmp_path / "clips" / "train"
+    folder.mkdir(parents=True)
+    for name, kind, joints in (("w", 0, body(straight(1.2, 200))), ("d", 1, body(stop_dead(1.5, 100, 100)))):
+        seq = sequence(joints, name)
+        seq.behaviour, seq.behaviour_names = np.full(seq.frames, kind, np.int8), types
+        save_sequence(folder / f"{name}.npz", seq)
+    main(["--data", str(tmp_path / "clips"), "--data", f"{tmp_path / 'clips'}:walk", "--out", str(tmp_path / "out")])
+    assert "| statistic | clips | clips walk |" in capsys.readouterr().out
+    worlds = json.loads((tmp_path / "out" / "world_statistics.json").read_text())["worlds"]
+    assert worlds["clips"]["sequences"] == 2 and worlds["clips walk"]["sequences"] == 1
+    assert worlds["clips walk"]["speed_ratio_below_0_4"] == 0.0 < worlds["clips"]["speed_ratio_below_0_4"]
+    with pytest.raises(SystemExit):
+        main(["--data", f"{tmp_path / 'clips'}:run", "--out", str(tmp_path / "out")])
