@@ -139,25 +139,46 @@ def load_split(root, split: str, doc: dict | None = None) -> list[MotionSequence
     return [load_clip(root, c, e) for c, e in sorted(clips_of(doc, split).items())]
 
 
+def windows_in(frames: int, length: int = 90, stride: int = 10) -> int:
+    """How many `length`-frame windows, one every `stride` frames, a clip of `frames` frames holds."""
+    return max(0, (frames - length) // stride + 1)
+
+
+def split_table(frames: dict[str, dict[str, list[int]]]) -> str:
+    """Minutes and 3 s windows (one every 10 frames) per motion type and split, as Markdown;
+    frames[split][type] = each clip's frame count at 30 fps."""
+    head = "| type | " + " | ".join(f"{s} min | {s} windows" for s in SPLITS) + " |"
+    lines = [head, "|---|" + "---:|" * (2 * len(SPLITS))]
+    for kind in (*TYPES, "all"):
+        cells = []
+        for split in SPLITS:
+            clips = [n for t, ns in frames[split].items() if kind in (t, "all") for n in ns]
+            cells += [f"{sum(clips) / 30 / 60:.2f}", str(sum(windows_in(n) for n in clips))] if clips else ["–", "–"]
+        lines.append(f"| {kind} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def convert(root, out, doc: dict | None = None, log=print) -> dict[str, int]:
     """Write every clip of every split as `<out>/<split>/<clip>.npz` and `<out>/index.json` (the clips
-    and frames per split); returns the frames per split."""
+    and frames per split); prints the minutes and windows per motion type; returns the frames per split."""
     doc = doc or read_split()
     problems = check_files(root, doc)
     if problems:
         raise ValueError("the CMU files do not match the split:\n  " + "\n  ".join(problems))
-    frames = {}
+    per_type = {}
     for split in SPLITS:
         folder = Path(out) / split
         folder.mkdir(parents=True, exist_ok=True)
         for old in folder.glob("*.npz"):
             old.unlink()
-        frames[split] = 0
+        per_type[split] = {}
         for clip, entry in sorted(clips_of(doc, split).items()):
             seq = load_clip(root, clip, entry)
             save_sequence(folder / f"{clip}.npz", seq)
-            frames[split] += seq.frames
-        log(f"{split}: {len(clips_of(doc, split))} clips, {frames[split] / 30 / 60:.1f} min at 30 fps -> {folder}")
+            per_type[split].setdefault(entry["type"], []).append(seq.frames)
+    frames = {split: sum(sum(v) for v in per_type[split].values()) for split in SPLITS}
+    log(f"wrote {sum(len(clips_of(doc, s)) for s in SPLITS)} clips to {out}/{{{','.join(SPLITS)}}}:\n"
+        + split_table(per_type))
     index = {"dataset": doc["dataset"], "attribution": doc["attribution"], "frames": frames,
              "clips": {s: sorted(clips_of(doc, s)) for s in SPLITS}}
     (Path(out) / "index.json").write_text(json.dumps(index, indent=1) + "\n")

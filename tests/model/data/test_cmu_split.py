@@ -91,3 +91,11 @@ def test_converted_splits_keep_their_clips_apart_with_the_true_rate_size_and_typ
                          axis=-1)
     assert 0.75 < np.median(leg) < 0.92                                 # an adult's leg, not 0.64 m
     assert salsa.behaviour_names[salsa.behaviour[0]] == "dance"
+
+
+def test_the_table_counts_minutes_and_the_3_s_windows_each_clip_holds():
+    table = cmu_data.split_table({"train": {"walk": [89, 90, 100]}, "val": {"dance": [1800]}, "test": {}})
+    rows = {line.split(" | ")[0].strip("| "): line for line in table.splitlines()[2:]}
+    assert rows["walk"] == "| walk | 0.15 | 3 | – | – | – | – |"              # 0 + 1 + 2 windows
+    assert rows["dance"] == "| dance | – | – | 1.00 | 172 | – | – |"
+    assert rows["all"] == "| all | 0.15 | 3 | 1.00 | 172 | – | – |" and rows["run"].count("–") == 6
