@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from .mocap import load_mocap
-from .sequence_io import MotionSequence, file_digest, save_sequence
+from .sequence_io import MotionSequence, file_digest, save_sequence, windows_in
 
 SPLIT_FILE = Path(__file__).with_name("splits") / "cmu.json"
 SPLITS = ("train", "val", "test")
@@ -139,11 +139,6 @@ def load_split(root, split: str, doc: dict | None = None) -> list[MotionSequence
     return [load_clip(root, c, e) for c, e in sorted(clips_of(doc, split).items())]
 
 
-def windows_in(frames: int, length: int = 90, stride: int = 10) -> int:
-    """How many `length`-frame windows, one every `stride` frames, a clip of `frames` frames holds."""
-    return max(0, (frames - length) // stride + 1)
-
-
 def split_table(frames: dict[str, dict[str, list[int]]]) -> str:
     """Minutes and 3 s windows (one every 10 frames) per motion type and split, as Markdown;
     frames[split][type] = each clip's frame count at 30 fps."""
@@ -153,7 +148,7 @@ def split_table(frames: dict[str, dict[str, list[int]]]) -> str:
         cells = []
         for split in SPLITS:
             clips = [n for t, ns in frames[split].items() if kind in (t, "all") for n in ns]
-            cells += [f"{sum(clips) / 30 / 60:.2f}", str(sum(windows_in(n) for n in clips))] if clips else ["–", "–"]
+            cells += [f"{sum(clips) / 30 / 60:.2f}", str(sum(windows_in(n, stride=10) for n in clips))] if clips else ["–", "–"]
         lines.append(f"| {kind} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

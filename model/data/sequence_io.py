@@ -101,6 +101,11 @@ def file_digest(path) -> str:
     return h.hexdigest()
 
 
+def windows_in(frames: int, window: int = 90, stride: int = 5) -> int:
+    """How many `window`-frame windows, one every `stride` frames, a sequence of `frames` frames holds."""
+    return max(0, (frames - window) // stride + 1)
+
+
 def _npy_bytes(a: np.ndarray) -> bytes:
     buf = io.BytesIO()
     np.lib.format.write_array(buf, np.asanyarray(a), allow_pickle=False)

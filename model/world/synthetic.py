@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..contact import ContactSpec
-from ..data.sequence_io import MotionSequence, save_sequence
+from ..data.sequence_io import MotionSequence, save_sequence, windows_in
 from .character import sample_body
 from .layout import generate_scene
 from .locomotion import sample_gait
@@ -102,10 +102,6 @@ def _work(args):
     save_sequence(Path(out) / name, seq)
     return {"file": name, "scene": seq.scene_id, "frames": seq.frames, "points": len(seq.scene_points),
             "behaviour_frames": np.bincount(seq.behaviour, minlength=len(TAGS)).tolist()}
-
-
-def windows_in(frames: int, window: int = 90, stride: int = 5) -> int:
-    return max(0, (frames - window) // stride + 1)
 
 
 def generate_dataset(out, config: SyntheticConfig = SyntheticConfig(), workers: int = 2,
