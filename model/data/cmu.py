@@ -148,7 +148,8 @@ def split_table(frames: dict[str, dict[str, list[int]]]) -> str:
         cells = []
         for split in SPLITS:
             clips = [n for t, ns in frames[split].items() if kind in (t, "all") for n in ns]
-            cells += [f"{sum(clips) / 30 / 60:.2f}", str(sum(windows_in(n, stride=10) for n in clips))] if clips else ["–", "–"]
+            windows = sum(windows_in(n, stride=10) for n in clips)
+            cells += [f"{sum(clips) / 30 / 60:.2f}", str(windows)] if clips else ["–", "–"]
         lines.append(f"| {kind} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
