@@ -6,6 +6,7 @@ SHA-256, its motion type, its capture rate and its split, so that anyone holding
 the same data set:
 
     python -m model.data.cmu convert --root CMU --out data/cmu     # data/cmu/{train,val,test}/*.npz
+    python -m model.data.cmu convert --root CMU --out data/cmu --fitted 4   # train clips in 4 fitted scenes each
     python -m model.data.cmu check --root CMU                      # every file against its hash
     python -m model.data.cmu split --root CMU                      # rewrite the split file (the rule below)
 
@@ -14,6 +15,10 @@ test; every other subject whole to one side, partners recorded together (60 and 
 side, so that no person is in two splits and each split holds walking, playground and dance.
 Sequence files are those of `sequence_io` on a floor patch, with the clip's motion type as the
 behaviour of every frame (`TYPES`), so the evaluation's per-behaviour tables are per motion type.
+With `--fitted K` every training clip is written instead as K scenes fitted around its motion
+(`model/world/fitted_room.py`: supports under its feet, seat and hands, a room and furniture around it,
+contact labels), `<clip>_s<k>.npz` with the clip as scene_id; validation and test keep the floor patch,
+so evaluation stays on the motion as captured and comparable with and without fitted training scenes.
 """
 from __future__ import annotations
 
@@ -154,14 +159,45 @@ def split_table(frames: dict[str, dict[str, list[int]]]) -> str:
     return "\n".join(lines)
 
 
-def convert(root, out, doc: dict | None = None, log=print) -> dict[str, int]:
+def fitted_table(counts: dict[str, dict[str, float]]) -> str:
+    """Fitted training scenes per motion type as Markdown: counts[type] = minutes, clips, scenes and the
+    fitted boxes of each role (summed over the scenes)."""
+    from ..world.fitted import ROLES
+
+    lines = ["| type | min | clips | scenes | " + " | ".join(ROLES) + " | unsupported rests |",
+             "|---|" + "---:|" * (len(ROLES) + 4)]
+    for kind, c in counts.items():
+        lines.append(f"| {kind} | {c['minutes']:.2f} | {c['clips']} | {c['scenes']} | "
+                     + " | ".join(str(c[r]) for r in ROLES) + f" | {c['unsupported']} |")
+    return "\n".join(lines)
+
+
+def _write_fitted(folder: Path, seq: MotionSequence, fitted: int, counts: dict) -> None:
+    from ..world.fitted import ROLES
+    from ..world.fitted_room import fitted_sequence
+
+    kind = seq.behaviour_names[seq.behaviour[0]]
+    c = counts.setdefault(kind, {"minutes": 0.0, "clips": 0, "scenes": 0, "unsupported": 0} | dict.fromkeys(ROLES, 0))
+    c["minutes"] += seq.frames / 30 / 60
+    c["clips"] += 1
+    for k in range(fitted):
+        variant, fit = fitted_sequence(seq, k)
+        save_sequence(folder / f"{variant.name}.npz", variant)
+        c["scenes"] += 1
+        c["unsupported"] += fit.supports.unsupported
+        for role in ROLES:
+            c[role] += fit.supports.count(role)
+
+
+def convert(root, out, doc: dict | None = None, log=print, fitted: int = 0) -> dict[str, int]:
     """Write every clip of every split as `<out>/<split>/<clip>.npz` and `<out>/index.json` (the clips
-    and frames per split); prints the minutes and windows per motion type; returns the frames per split."""
+    and frames per split); prints the minutes and windows per motion type; returns the frames per split.
+    fitted > 0: each training clip as that many fitted scenes instead, `<clip>_s<k>.npz`."""
     doc = doc or read_split()
     problems = check_files(root, doc)
     if problems:
         raise ValueError("the CMU files do not match the split:\n  " + "\n  ".join(problems))
-    per_type = {}
+    per_type, counts = {}, {}
     for split in SPLITS:
         folder = Path(out) / split
         folder.mkdir(parents=True, exist_ok=True)
@@ -170,13 +206,20 @@ def convert(root, out, doc: dict | None = None, log=print) -> dict[str, int]:
         per_type[split] = {}
         for clip, entry in sorted(clips_of(doc, split).items()):
             seq = load_clip(root, clip, entry)
-            save_sequence(folder / f"{clip}.npz", seq)
+            if fitted > 0 and split == "train":
+                _write_fitted(folder, seq, fitted, counts)
+            else:
+                save_sequence(folder / f"{clip}.npz", seq)
             per_type[split].setdefault(entry["type"], []).append(seq.frames)
     frames = {split: sum(sum(v) for v in per_type[split].values()) for split in SPLITS}
     log(f"wrote {sum(len(clips_of(doc, s)) for s in SPLITS)} clips to {out}/{{{','.join(SPLITS)}}}:\n"
         + split_table(per_type))
+    if counts:
+        log(f"train clips in {fitted} fitted scenes each:\n" + fitted_table(counts))
     index = {"dataset": doc["dataset"], "attribution": doc["attribution"], "frames": frames,
              "clips": {s: sorted(clips_of(doc, s)) for s in SPLITS}}
+    if fitted > 0:
+        index["fitted"] = {"scenes_per_clip": fitted, "split": "train", "roles": counts}
     (Path(out) / "index.json").write_text(json.dumps(index, indent=1) + "\n")
     return frames
 
@@ -187,6 +230,8 @@ def main(argv=None) -> None:
     ap.add_argument("--root", required=True, help="the folder of the CMU clips (with INDEX.md)")
     ap.add_argument("--out", default="data/cmu", help="convert: where the sequence files go")
     ap.add_argument("--split-file", default=str(SPLIT_FILE))
+    ap.add_argument("--fitted", type=int, default=0, metavar="K",
+                    help="convert: write each training clip in K scenes fitted around its motion (default 0: a floor)")
     a = ap.parse_args(argv)
     if a.command == "split":
         doc = make_split(a.root)
@@ -200,7 +245,9 @@ def main(argv=None) -> None:
         print("\n".join(problems) or f"all {len(doc['clips'])} clips match {a.split_file}")
         sys.exit(1 if problems else 0)
     try:
-        convert(a.root, a.out, doc)
+        if a.fitted < 0:
+            ap.error("--fitted must be 0 or more")
+        convert(a.root, a.out, doc, fitted=a.fitted)
     except (ValueError, FileNotFoundError) as e:
         sys.exit(str(e))
 

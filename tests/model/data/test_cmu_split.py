@@ -99,3 +99,20 @@ def test_the_table_counts_minutes_and_the_3_s_windows_each_clip_holds():
     assert rows["walk"] == "| walk | 0.15 | 3 | – | – | – | – |"              # 0 + 1 + 2 windows
     assert rows["dance"] == "| dance | – | – | 1.00 | 172 | – | – |"
     assert rows["all"] == "| all | 0.15 | 3 | 1.00 | 172 | – | – |" and rows["run"].count("–") == 6
+
+
+def test_fitted_conversion_writes_k_scenes_per_training_clip_and_keeps_val_and_test_on_the_floor(cmu, split, tmp_path):
+    doc = dict(split, clips={c: split["clips"][c] for c in ("35_02", "01_11")})
+    logged = []
+    cmu_data.convert(cmu, tmp_path, doc, log=logged.append, fitted=2)
+    assert [p.stem for p in sorted((tmp_path / "train").glob("*.npz"))] == ["35_02_s0", "35_02_s1"]
+    a, b = (load_sequence(tmp_path / "train" / f"35_02_s{k}.npz") for k in range(2))
+    assert a.scene_id == b.scene_id == "35_02" and a.frames == b.frames == 102
+    assert a.solid_boxes is not None and not np.array_equal(a.solid_boxes, b.solid_boxes)
+    assert a.contact_joint_point.shape == (102, 22) and (a.contact_joint_point >= 0).any()
+    assert np.all(a.contact_joint_point < len(a.scene_points))
+    val = load_sequence(tmp_path / "val" / "01_11.npz")
+    assert val.solid_boxes is None and np.all(val.scene_points[:, 2] == 0)
+    index = json.loads((tmp_path / "index.json").read_text())
+    assert index["fitted"]["scenes_per_clip"] == 2 and index["fitted"]["roles"]["walk"]["scenes"] == 2
+    assert "fitted scenes" in logged[-1] and "| walk |" in logged[-1]
