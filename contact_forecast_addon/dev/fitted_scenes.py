@@ -27,7 +27,7 @@ ROLE_COLOURS = {"seat": (0.75, 0.35, 0.2), "table": (0.6, 0.4, 0.25), "wall": (0
                 "bar": (0.8, 0.7, 0.2), "step": (0.35, 0.45, 0.55), "platform": (0.45, 0.5, 0.6)}
 
 
-def _look_at(camera, target) -> None:
+def _aim_camera(camera, target) -> None:
     from mathutils import Vector
 
     direction = Vector(tuple(target)) - camera.location
@@ -74,7 +74,7 @@ def render_panel(bpy, seq, path: Path, frames: int = 7, resolution=(640, 480)) -
     distance = 2.2 + 1.1 * span
     cam.location = tuple(np.r_[centre[:2] + toward * distance, 1.2 + 0.9 * distance])
     cam.data.lens = 24
-    _look_at(cam, centre)
+    _aim_camera(cam, centre)
     scene.camera = cam
     configure_workbench(scene, resolution)
     scene.display.shading.show_shadows = True
