@@ -83,7 +83,7 @@ def render_panel(bpy, seq, path: Path, frames: int = 7, resolution=(640, 480)) -
     return {r: fit.supports.count(r) for r in ROLE_COLOURS}
 
 
-def main(argv=None) -> int:
+def render_fitted_scenes(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--root", required=True, help="the CMU clips (with INDEX.md)")
     ap.add_argument("--out", default="docs/fitted_scenes.png")
@@ -110,4 +110,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(render_fitted_scenes())
