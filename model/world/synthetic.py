@@ -9,8 +9,9 @@ for the same seed whatever the number of workers.
 
 Each sequence: one random body (1.5-1.95 m, varied proportions and joint placement) and walking
 style, 10-20 s at 30 fps, three featured activities (cycling over the data set so every
-behaviour is well represented); the scene cloud is kept where it can matter, within 2.5 m of the
-pelvis at some frame; per frame, which joint touches which scene point, and a behaviour tag.
+behaviour is well represented) in a building; or, in a third of the scenes, one long walk, jog or run
+through a hall, a corridor or open ground (`travel.py`); the scene cloud is kept where it can
+matter, within 2.5 m of the pelvis at some frame; per frame, which joint touches which scene point, and a behaviour tag.
 
 Defaults: 300 sequences in 300 scenes, 270 of them (19.5k windows of 90 frames at stride 5) for
 training; about 2 minutes on 2 CPU cores, ~0.5 GB.
@@ -35,6 +36,7 @@ from .locomotion import sample_gait
 from .story import act, features_for
 from .surfaces import near_path, nearest_point_index, sample_box_surfaces
 from .timeline import TAGS
+from .travel import travel, travel_scene, travel_speed
 
 FPS = 30.0
 
@@ -45,6 +47,8 @@ class SyntheticConfig:
     seed: int = 0
     per_scene: int = 1            # sequences per scene
     test_every: int = 10          # every 10th scene is held out
+    travel_every: int = 3         # every 3rd block of test_every scenes is large spaces walked or run through
+                                  # (travel.py); 0: none
     min_seconds: float = 10.0
     max_seconds: float = 20.0
     radius: float = ContactSpec.radius    # the scene is kept within this distance of the pelvis path (m)
@@ -54,15 +58,28 @@ def split_of(scene_index: int, config: SyntheticConfig) -> str:
     return "test" if scene_index % config.test_every == config.test_every - 1 else "train"
 
 
+def is_travel(scene_index: int, config: SyntheticConfig) -> bool:
+    """Travel scenes come in whole blocks of `test_every` scenes (every `travel_every`-th block), so the
+    activity blocks keep `features_for`'s cycle whole and both splits feature every behaviour equally."""
+    block = scene_index // config.test_every
+    return bool(config.travel_every) and block % config.travel_every == config.travel_every - 1
+
+
 def generate_motion(index: int, config: SyntheticConfig = SyntheticConfig()):
     """(scene, body, motion, rng) of sequence `index` (deterministic); `rng` continues the
     sequence's random stream (the scene points are drawn from it)."""
     scene_index = index // config.per_scene
-    scene = generate_scene(np.random.default_rng([config.seed, scene_index, 0]), f"scene{scene_index:05d}")
+    scene_rng = np.random.default_rng([config.seed, scene_index, 0])
+    travelling = is_travel(scene_index, config)
+    speed = travel_speed(scene_rng) if travelling else 0.0
+    scene = (travel_scene(scene_rng, f"scene{scene_index:05d}", speed) if travelling
+             else generate_scene(scene_rng, f"scene{scene_index:05d}"))
     rng = np.random.default_rng([config.seed, scene_index, 1 + index % config.per_scene])
     body = sample_body(rng)
     gait = sample_gait(rng, body)
     frames = int(round(rng.uniform(config.min_seconds, config.max_seconds) * FPS))
+    if travelling:
+        return scene, body, travel(body, gait, scene, rng, frames, speed), rng
     return scene, body, act(body, gait, scene, rng, frames, features=features_for(index)), rng
 
 
@@ -148,15 +165,20 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--per-scene", type=int, default=d.per_scene, help="sequences per scene")
     p.add_argument("--test-every", type=int, default=d.test_every, help="every N-th scene is a test scene")
+    p.add_argument("--travel-every", type=int, default=d.travel_every,
+                   help="every N-th block of --test-every scenes is halls, corridors or open ground walked or "
+                        "run through (0: none)")
     p.add_argument("--min-seconds", type=float, default=d.min_seconds)
     p.add_argument("--max-seconds", type=float, default=d.max_seconds)
     p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     a = p.parse_args(argv)
-    if a.sequences < 1 or a.per_scene < 1 or a.test_every < 2 or not 3.0 <= a.min_seconds <= a.max_seconds:
-        p.error("need --sequences >= 1, --per-scene >= 1, --test-every >= 2, 3 <= --min-seconds <= --max-seconds")
+    if (a.sequences < 1 or a.per_scene < 1 or a.test_every < 2 or a.travel_every < 0
+            or not 3.0 <= a.min_seconds <= a.max_seconds):
+        p.error("need --sequences >= 1, --per-scene >= 1, --test-every >= 2, --travel-every >= 0, "
+                "3 <= --min-seconds <= --max-seconds")
     config = SyntheticConfig(sequences=a.sequences, seed=a.seed, per_scene=a.per_scene, test_every=a.test_every,
-                             min_seconds=a.min_seconds, max_seconds=a.max_seconds)
+                             travel_every=a.travel_every, min_seconds=a.min_seconds, max_seconds=a.max_seconds)
     index = generate_dataset(a.out, config, workers=max(1, a.workers), progress=not a.quiet)
     tr, te = index["splits"]["train"], index["splits"]["test"]
     print(f"wrote {tr['sequences']} train sequences ({tr['scenes']} scenes, {tr['windows']} windows) and "

@@ -21,7 +21,32 @@ from .locomotion import Gait, Segment, Stance, ankle_xy_of, foot_extent, foot_ta
 from .paths import FPS, MIN_ROUTE, Route, at, speed_profile, timing
 from .scenes import CEILING, FLOOR, Flight, Scene, points_in_boxes
 
-MAX_FOOT_SPEED = 5.4        # m/s, peak of a swing (real feet reach ~3.5x walking speed)
+MAX_FOOT_SPEED = 5.4        # m/s, peak of a swing (real feet reach ~3.5x walking speed)...
+RUN_FOOT_SPEED = 2.6        # ...and at least this x the body's speed when running
+RUN_FROUDE = (0.32, 0.52)   # v^2 / (g leg): the walk turns into a run between these (people switch near 0.5)
+WALK_SWING = 0.84           # a foot's swing in step periods: < 1 walking (double support), > 1 running
+RUN_SWING = (1.25, 1.45)    # ... running at 2.5 and at 4 m/s (the stance shortens: duty factor 0.37 -> 0.27)
+WALK_MID, RUN_MID = 0.6, 0.35       # mid-stance after landing, in step periods: where the foot is placed
+RUN_BOB = 0.035             # m: the pelvis bob amplitude of a run (lowest in mid-stance, highest in flight)
+
+
+def run_share(body: Body, vel) -> np.ndarray:
+    """0 walking, 1 running, eased between the Froude numbers of RUN_FROUDE (1.6-2.1 m/s for a 0.8 m leg)."""
+    froude = np.asarray(vel, float) ** 2 / (9.81 * float(body.leg_length.mean()))
+    return smoothstep((froude - RUN_FROUDE[0]) / (RUN_FROUDE[1] - RUN_FROUDE[0]))
+
+
+def swing_periods(body: Body, vel) -> np.ndarray:
+    """How long a foot swings, in step periods, at speed `vel`."""
+    run_swing = np.interp(vel, (2.5, 4.0), RUN_SWING)
+    r = run_share(body, vel)
+    return (1 - r) * WALK_SWING + r * run_swing
+
+
+def run_step_length(body: Body, vel) -> np.ndarray:
+    """A running step (m): 0.55 x stature at 2.5 m/s, growing 0.167 x stature per m/s (about 1.1 m at
+    3 m/s and 1.4 m at 4 m/s for 1.75 m), the cadence rising from ~2.6 to ~2.9 steps/s."""
+    return body.height * (0.55 + 0.167 * (np.clip(vel, 2.0, 6.0) - 2.5))
 
 
 def _tread_of(fl: Flight, along):
@@ -160,7 +185,9 @@ def _step_phase(body: Body, gait: Gait, route: Route, s, vel, omega) -> tuple[np
     """(on the treads [n] bool, step phase [n]) from the cadence: steps lengthen with speed (and
     stature); turning in place still needs steps; stairs set their own cadence."""
     n_max = len(s)
-    step_len = gait.step_scale * body.height * np.clip(vel / 1.3, 0.05, 2.0) ** 0.55
+    walk_len = gait.step_scale * body.height * np.clip(vel / 1.3, 0.05, 2.0) ** 0.55
+    r = run_share(body, vel)
+    step_len = (1 - r) * walk_len + r * run_step_length(body, vel)
     cadence = np.maximum(vel / np.maximum(step_len, 1e-3), gait.cadence_min * np.minimum(
         1.0, np.maximum(vel / 0.3, np.abs(omega) / 0.6)))
     on_flight = np.zeros(n_max, bool)
@@ -201,12 +228,16 @@ def _footsteps(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route
         side = (first + i) % 2
         land_ph = 0.9 + i
         t_land = int(round(time_at(land_ph)))
-        t_lift = int(round(time_at(land_ph - 0.84)))
-        t_mid = time_at(land_ph + 0.6)
+        # Walking, a foot swings for less than a step period (both feet down in between); running, for
+        # more (both feet in the air: the flight), and it lands nearer under the body.
+        v_land = float(np.interp(t_land, t, track.vel))
+        r = float(run_share(body, v_land))
+        t_lift = int(round(time_at(land_ph - float(swing_periods(body, v_land)))))
+        t_mid = time_at(land_ph + WALK_MID + (RUN_MID - WALK_MID) * r)
         if land_ph > phase[-1]:
             break
         # (plants from earlier behaviours landed before this walk began: frame 0 is their floor)
-        t_lift = max(t_lift, last_land + 1, (feet[side].land + 3) if own[side] else 0)
+        t_lift = max(t_lift, (last_land + 1) if r < 0.5 else 0, (feet[side].land + 3) if own[side] else 0)
         t_land = max(t_land, t_lift + 7)
         cur = feet[side]
         ankle, fyaw, ground, snapped = _foot_place(body, gait, scene, route, track, feet, k_feet, side, t_mid,
@@ -215,10 +246,12 @@ def _footsteps(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route
         # A long step in a short swing would whip the foot: lift earlier (less double support)
         # so the swing's peak speed stays under MAX_FOOT_SPEED.
         # (Stricter between levels: there the knee travels further than the foot.)
-        top = MAX_FOOT_SPEED * (0.7 if abs(ground - cur.ground) > 0.05 else 1.0)
+        top = max(MAX_FOOT_SPEED, RUN_FOOT_SPEED * r * v_land)
+        top *= 0.7 if abs(ground - cur.ground) > 0.05 else 1.0
         t_min = SWING_PEAK * np.linalg.norm(toe - cur.toe) / top * FPS
         if t_land - t_lift < t_min:
-            t_lift = max(int(np.floor(t_land - t_min)), last_land + 1, (cur.land + 3) if own[side] else 0)
+            t_lift = max(int(np.floor(t_land - t_min)), (last_land + 1) if r < 0.5 else 0,
+                         (cur.land + 3) if own[side] else 0)
             t_land = max(t_land, int(np.ceil(t_lift + t_min)))
         moved = np.linalg.norm(toe - cur.toe) > 0.03 or abs(wrap(fyaw - cur.yaw)) > 0.15
         done_root = t_mid >= n_root - 1
@@ -326,6 +359,7 @@ def _walk_tracks(body: Body, gait: Gait, state: Stance, route: Route, track: _Ro
     env = _swing_envelope(lifts, plants, n)
     stairs_n = track.on_stairs[:n] | (np.abs(_smooth(support.mean(0), 1.0) - ground_ref) > 0.02)
     vs = np.clip(vel / 1.3, 0.3, 1.3)
+    run = run_share(body, vel)
     heading_ahead = np.interp(np.minimum(np.arange(n) + 20, n - 1), np.arange(n), yaw)
     up_flag = np.zeros(n)
     for s0, s1, fl, up in route.stairs:
@@ -334,7 +368,7 @@ def _walk_tracks(body: Body, gait: Gait, state: Stance, route: Route, track: _Ro
     ch = {
         "pitch": np.full(n, gait.pelvis_tilt),
         "roll": np.zeros(n),
-        "spine_pitch": gait.lean + 0.05 * np.clip(vel, 0, 2) + np.clip(0.06 * acc, -0.08, 0.08)
+        "spine_pitch": gait.lean + 0.05 * np.clip(vel, 0, 2) + 0.06 * run + np.clip(0.06 * acc, -0.08, 0.08)
         + stair_w * np.where(up_flag > 0, 0.12, 0.05),
         "spine_roll": np.clip(-0.04 * vel * omega, -0.15, 0.15),
         "spine_twist": np.zeros(n),
@@ -342,11 +376,14 @@ def _walk_tracks(body: Body, gait: Gait, state: Stance, route: Route, track: _Ro
         "head_pitch": gait.head_pitch + 0.25 * stair_w,
         "arm_flex": np.full((n, 2), gait.arm_base),
         "arm_abduct": np.full((n, 2), gait.arm_abduct),
-        "elbow_flex": np.repeat((gait.elbow + 0.25 * env * np.minimum(vel / 1.5, 1.0))[:, None], 2, 1),
+        "elbow_flex": np.repeat((gait.elbow + 0.25 * env * np.minimum(vel / 1.5, 1.0) + 0.8 * run)[:, None], 2, 1),
     }
-    amps = {"swing": gait.arm_swing * env * vs, "rot": gait.pelvis_rot * env * vs,
-            "sway": gait.sway * env, "bob": gait.bob * env * vs, "roll": gait.hip_drop * env}
-    z = ground_ref + body.pelvis_height - 0.012 * env - 0.03 * stair_w
+    # The bob's sign: walking, the pelvis is highest between landings (over the stance leg); running,
+    # lowest there (the stance knee bends) and highest around the landings (the flight).
+    amps = {"swing": gait.arm_swing * env * (vs + 0.4 * run), "rot": gait.pelvis_rot * env * vs,
+            "sway": gait.sway * env * (1 - 0.5 * run), "bob": env * ((1 - run) * gait.bob * vs - run * RUN_BOB),
+            "roll": gait.hip_drop * env}
+    z = ground_ref + body.pelvis_height - 0.012 * env - 0.03 * stair_w - 0.03 * run
     seg = Segment(n=n, pelvis=np.concatenate([pelvis_xy, z[:, None]], 1), yaw=yaw, channels=ch, amps=amps,
                   tag=np.where(stairs_n, tag_stairs, tag_walk), lifts=lifts, plants=plants)
     seg.final_turn = int(min(track.t1_start, n)) if abs(track.d1) > 0.5 else n

@@ -6,13 +6,21 @@ from collections import Counter
 import numpy as np
 import pytest
 
+from model.data.sequence_io import MotionSequence
 from model.skeleton import SMPLX22, bone_lengths
 from model.world.character import sample_body
 from model.world.locomotion import ankle_xy_of
 from model.world.scenes import FLOOR, WALKABLE, points_in_boxes, surface_height
 from model.world.story import FEATURES, features_for
-from model.world.synthetic import SyntheticConfig, generate_motion, generate_sequence, split_of
+from model.world.synthetic import (
+    SyntheticConfig,
+    generate_motion,
+    generate_sequence,
+    is_travel,
+    split_of,
+)
 from model.world.timeline import TAGS
+from model.world_stats import world_statistics
 
 FEET = [SMPLX22.index(n) for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]
 CONFIG = SyntheticConfig()          # the default data set (seed 0)
@@ -21,8 +29,15 @@ COUNT = 60          # its first sequences: enough for the coverage statistics, ~
 
 @pytest.fixture(scope="module")
 def motions():
-    """(scene, body, motion) of the first COUNT sequences of the default data set."""
+    """(scene, body, motion) of the first COUNT sequences of the default data set: activities in
+    buildings and, every third scene, travel through large spaces."""
     return [generate_motion(i, CONFIG)[:3] for i in range(COUNT)]
+
+
+@pytest.fixture(scope="module")
+def activities(motions):
+    """The activity sequences among them (the behaviours the story features)."""
+    return [m for i, m in enumerate(motions) if not is_travel(i // CONFIG.per_scene, CONFIG)]
 
 
 def test_stance_feet_move_at_most_1_mm_per_frame(motions):
@@ -71,9 +86,10 @@ def test_bone_lengths_vary_by_less_than_1_mm(motions):
         assert np.ptp(lengths, axis=0).max() < 1e-3
 
 
-def test_joint_speeds_stay_under_6_m_per_s(motions):
+def test_joint_speeds_stay_under_6_m_per_s_walking_and_3_times_the_body_running(motions):
     for _, _, m in motions:
-        assert np.linalg.norm(np.diff(m.joints, axis=0), axis=-1).max() * 30 < 6.0
+        pelvis = np.linalg.norm(np.diff(m.joints[:, 0, :2], axis=0), axis=-1).max() * 30
+        assert np.linalg.norm(np.diff(m.joints, axis=0), axis=-1).max() * 30 < max(6.0, 3.0 * pelvis)
 
 
 def test_99th_percentile_of_joint_acceleration_is_under_50_m_per_s2(motions):
@@ -82,10 +98,10 @@ def test_99th_percentile_of_joint_acceleration_is_under_50_m_per_s2(motions):
     assert np.percentile(acc, 99) < 50.0
 
 
-def test_every_behaviour_covers_15_percent_of_the_90_frame_windows(motions):
+def test_every_behaviour_covers_15_percent_of_the_90_frame_windows_of_the_activities(activities):
     covered = np.zeros(len(TAGS))
     windows = 0
-    for _, _, m in motions:
+    for _, _, m in activities:
         for s in range(0, len(m.tag) - 90 + 1, 5):
             covered += np.bincount(m.tag[s:s + 90], minlength=len(TAGS)) >= 10   # 1/3 s of it
             windows += 1
@@ -93,10 +109,10 @@ def test_every_behaviour_covers_15_percent_of_the_90_frame_windows(motions):
     assert min(share.values()) >= 0.15, share
 
 
-def test_walking_speeds_span_slow_to_brisk(motions):
+def test_walking_speeds_between_activities_span_slow_to_brisk(activities):
     walk = TAGS.index("walk")
     top = []
-    for _, _, m in motions:
+    for _, _, m in activities:
         v = np.linalg.norm(np.diff(m.joints[:, 0, :2], axis=0), axis=1) * 30
         on = m.tag[1:] == walk
         if on.any():
@@ -131,5 +147,16 @@ def test_both_splits_feature_every_behaviour_equally():
     config = SyntheticConfig()
     for split in ("train", "test"):
         counts = Counter(f for i in range(config.sequences) if split_of(i // config.per_scene, config) == split
-                         for f in features_for(i))
-        assert set(counts) == set(FEATURES) and max(counts.values()) == min(counts.values())
+                         and not is_travel(i // config.per_scene, config) for f in features_for(i))
+        assert set(counts) == set(FEATURES) and max(counts.values()) == min(counts.values()), counts
+
+
+def test_windows_moving_faster_than_0_8_m_per_s_mostly_keep_going_as_people_do(motions):
+    # The habit the activity story alone taught: every walk ends at a target a few metres away
+    # (median next-2-s speed 0.73 x the current one, 17.5 % of windows below 0.4 x, where real walks
+    # keep 0.90 and under 5 %). With the travel scenes the default set keeps going.
+    seqs = [MotionSequence(joints=m.joints, scene_points=np.zeros((1, 3)), skeleton="smplx22", fps=30.0,
+                           scene_id=scene.scene_id, name=scene.scene_id) for scene, _, m in motions]
+    stats = world_statistics(seqs)
+    assert stats["speed_ratio_windows"] > 500
+    assert stats["speed_ratio_median"] >= 0.8 and stats["speed_ratio_below_0_4"] <= 0.15, stats
