@@ -63,6 +63,12 @@ def error_table(rows: dict) -> list[str]:
     return lines
 
 
+def _table(title: str, columns, rows) -> list[str]:
+    """A titled Markdown table: a blank line, the title, the header, a row per tuple of cells."""
+    return (["", title, "", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+            + ["| " + " | ".join(row) + " |" for row in rows])
+
+
 def set_markdown(res: dict, title: str, level: str = "##") -> list[str]:
     """One evaluation set: acceptance, the overall and per-behaviour tables, contact quality, plausibility."""
     sub = level + "#"
@@ -75,22 +81,18 @@ def set_markdown(res: dict, title: str, level: str = "##") -> list[str]:
         clips = f", {rows['clips']} clips" if "clips" in rows else ""
         out += ["", f"{sub} {tag} ({rows['windows']} windows{clips})", ""] + error_table(rows)
     if res["contact_quality"]:
-        out += ["", f"{sub} Contact quality (future frames, against the generator's labels)", "",
-                "| predictor | precision | recall | F1 | F1 vs true-map flags | contact-point error (mm) "
-                "| future map MSE |",
-                "|---|---|---|---|---|---|---|"]
-        for k, q in res["contact_quality"].items():
-            out.append(f"| {k} | {q['precision']:.3f} | {q['recall']:.3f} | {q['f1']:.3f} | "
-                       f"{q['f1_vs_true_map_flags']:.3f} | "
-                       f"{q['contact_point_error_mm']:.1f} | {q['future_map_mse']:.5f} |")
-    out += ["", f"{sub} Physical plausibility of the predicted motion", "",
-            "| method | stance slide mean (mm/frame) | p95 | depth below surface mean (mm) | max "
-            "| frames > 2 cm deep (%) |",
-            "|---|---|---|---|---|---|"]
-    for name, p in res["plausibility"].items():
-        out.append(f"| {name} | {p['stance_slide_mm_per_frame_mean']:.2f} | {p['stance_slide_mm_per_frame_p95']:.2f} | "
-                   f"{p['depth_below_surface_mm_mean']:.2f} | {p['depth_below_surface_mm_max']:.1f} | "
-                   f"{p['frames_deeper_than_2cm_pct']:.2f} |")
+        out += _table(f"{sub} Contact quality (future frames, against the generator's labels)",
+                      ("predictor", "precision", "recall", "F1", "F1 vs true-map flags", "contact-point error (mm)",
+                       "future map MSE"),
+                      [(k, f"{q['precision']:.3f}", f"{q['recall']:.3f}", f"{q['f1']:.3f}",
+                        f"{q['f1_vs_true_map_flags']:.3f}", f"{q['contact_point_error_mm']:.1f}",
+                        f"{q['future_map_mse']:.5f}") for k, q in res["contact_quality"].items()])
+    out += _table(f"{sub} Physical plausibility of the predicted motion",
+                  ("method", "stance slide mean (mm/frame)", "p95", "depth below surface mean (mm)", "max",
+                   "frames > 2 cm deep (%)"),
+                  [(name, f"{p['stance_slide_mm_per_frame_mean']:.2f}", f"{p['stance_slide_mm_per_frame_p95']:.2f}",
+                    f"{p['depth_below_surface_mm_mean']:.2f}", f"{p['depth_below_surface_mm_max']:.1f}",
+                    f"{p['frames_deeper_than_2cm_pct']:.2f}") for name, p in res["plausibility"].items()])
     return out
 
 
