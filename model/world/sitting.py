@@ -40,18 +40,21 @@ def plan_sit(body: Body, gait: Gait, scene: Scene, seat: Seat, rng) -> SitPlan |
     f = heading(seat.yaw)
     k = body.height / 1.7
     floor = scene.levels[seat.level].z
-    d_in = float(np.clip(rng.uniform(0.12, 0.24), 0.08, seat.depth - 0.18))
     hip_z = seat.height + 0.085 * k
     v = hip_z - (floor + body.ankle_height)
     reach = 0.93 * body.leg_length.min()
     back, front = foot_extent(body, 0)
     # Feet this far in front of the seat's edge: heels clear of it, and room for the knees while
     # turning and backing up to it.
-    least = d_in + max(back + 0.06, 0.22)
+    clear = max(back + 0.06, 0.22)
+    # Short legs on a high seat perch on its front edge: sit no deeper than the planted feet reach from.
+    deepest = np.sqrt(max(reach ** 2 - v ** 2, 0.0)) - clear
+    if deepest < 0.08:
+        return None                                       # too high a seat for these legs
+    d_in = float(np.clip(rng.uniform(0.12, 0.24), 0.08, min(seat.depth - 0.18, deepest)))
+    least = d_in + clear
     d_ha = max(body.thigh.min() * rng.uniform(0.7, 1.0), least)
     if d_ha ** 2 + v ** 2 > reach ** 2:
-        if reach ** 2 - v ** 2 < least ** 2:
-            return None                                   # too high a seat for these legs
         d_ha = np.sqrt(reach ** 2 - v ** 2)
     stand_xy = seat.front + f * (d_ha - d_in)
     seated = np.r_[seat.front - f * d_in, hip_z + body.hip_below_pelvis]
