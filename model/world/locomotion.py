@@ -11,7 +11,40 @@ from dataclasses import dataclass
 import numpy as np
 
 from .character import Body
-from .feet import Plant
+from .feet import Plant, smoothstep
+
+# Gait by speed: walking, and above a Froude number of RUN_FROUDE running (docs/method.md §10).
+RUN_FROUDE = 0.30           # v^2 / (g leg) where the walk turns into a run (1.6 m/s for a 0.85 m leg)
+RUN_BLEND = 0.04            # the step length eases from the walker's to the runner's over +- this much
+WALK_SWING = (0.84, 0.9)    # a foot's swing in step periods walking, at Froude 0.15 and at the switch
+                            # (double support shrinks as walks get faster); > 1 running:
+RUN_SWING = (1.25, 1.45)    # running at 2.5 and at 4 m/s (the stance shortens: duty factor 0.37 -> 0.27)
+RUN_BOB = 0.035             # m: the pelvis bob amplitude of a run (lowest in mid-stance, highest in flight)
+
+
+def froude(body: Body, vel) -> np.ndarray:
+    return np.asarray(vel, float) ** 2 / (9.81 * float(body.leg_length.mean()))
+
+
+def run_share(body: Body, vel) -> np.ndarray:
+    """0 walking, 1 running: eased over RUN_FROUDE +- RUN_BLEND (the step length and the upper body
+    follow it; the footfall pattern switches at its middle, `swing_periods`)."""
+    return smoothstep((froude(body, vel) - RUN_FROUDE + RUN_BLEND) / (2 * RUN_BLEND))
+
+
+def swing_periods(body: Body, vel) -> np.ndarray:
+    """How long a foot swings, in step periods, at speed `vel`: a walk's (under one period, less double
+    support the faster) below RUN_FROUDE, a run's (over one: a flight phase) above it. Never a blend
+    of the two: a foot swinging about one period with no flight leaves the stance legs no reach."""
+    walk = np.interp(froude(body, vel), (0.15, RUN_FROUDE), WALK_SWING)
+    run = np.interp(vel, (2.5, 4.0), RUN_SWING)
+    return np.where(froude(body, vel) < RUN_FROUDE, walk, run)
+
+
+def run_step_length(body: Body, vel) -> np.ndarray:
+    """A running step (m): 0.55 x stature at 2.5 m/s, growing 0.167 x stature per m/s (about 1.1 m at
+    3 m/s and 1.4 m at 4 m/s for 1.75 m), the cadence rising from ~2.6 to ~2.9 steps/s."""
+    return body.height * (0.55 + 0.167 * (np.clip(vel, 2.0, 6.0) - 2.5))
 
 
 @dataclass(frozen=True)

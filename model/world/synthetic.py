@@ -30,7 +30,7 @@ import numpy as np
 
 from ..contact import ContactSpec
 from ..data.sequence_io import MotionSequence, save_sequence, windows_in
-from .character import sample_body
+from .character import sample_captured_body
 from .layout import generate_scene
 from .locomotion import sample_gait
 from .story import act, features_for
@@ -75,7 +75,7 @@ def generate_motion(index: int, config: SyntheticConfig = SyntheticConfig()):
     scene = (travel_scene(scene_rng, f"scene{scene_index:05d}", speed) if travelling
              else generate_scene(scene_rng, f"scene{scene_index:05d}"))
     rng = np.random.default_rng([config.seed, scene_index, 1 + index % config.per_scene])
-    body = sample_body(rng)
+    body = sample_captured_body(rng)
     gait = sample_gait(rng, body)
     frames = int(round(rng.uniform(config.min_seconds, config.max_seconds) * FPS))
     if travelling:

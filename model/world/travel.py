@@ -6,7 +6,7 @@ sequence is one long walk through a large space — a hall (14-26 x 10-18 m), a 
 20-40 m long) or open ground (24-60 m square) — by way of waypoints that bend the way by at most 60
 degrees where the space allows (a turn back, on the spot, where it does not), at one preferred speed:
 walking (0.5-1.7 m/s), jogging (1.7-2.6) or running (2.6-4, open ground only), fitted to the legs and
-never above a Froude number of 1.7; above a Froude number of about 0.4 `walking.walk` runs, with a
+never above a Froude number of 1.7; above a Froude number of 0.3 `walking.walk` runs, with a
 flight phase. It slows only in sharp turns, and about one sequence in four pauses for 0.5-2 s before
 going on. The sequence is a stretch of that walk that starts once the body is up to speed.
 

@@ -17,36 +17,24 @@ import numpy as np
 
 from .character import Body
 from .feet import NEVER, SWING_PEAK, Plant, minimum_jerk, smoothstep
-from .locomotion import Gait, Segment, Stance, ankle_xy_of, foot_extent, foot_target, wrap
+from .locomotion import (
+    RUN_BOB,
+    Gait,
+    Segment,
+    Stance,
+    ankle_xy_of,
+    foot_extent,
+    foot_target,
+    run_share,
+    run_step_length,
+    swing_periods,
+    wrap,
+)
 from .paths import FPS, MIN_ROUTE, Route, at, speed_profile, timing
 from .scenes import CEILING, FLOOR, Flight, Scene, points_in_boxes
 
 MAX_FOOT_SPEED = 5.4        # m/s, peak of a swing (real feet reach ~3.5x walking speed)...
 RUN_FOOT_SPEED = 2.6        # ...and at least this x the body's speed when running
-RUN_FROUDE = (0.32, 0.52)   # v^2 / (g leg): the walk turns into a run between these (people switch near 0.5)
-WALK_SWING = 0.84           # a foot's swing in step periods: < 1 walking (double support), > 1 running
-RUN_SWING = (1.25, 1.45)    # ... running at 2.5 and at 4 m/s (the stance shortens: duty factor 0.37 -> 0.27)
-WALK_MID, RUN_MID = 0.6, 0.35       # mid-stance after landing, in step periods: where the foot is placed
-RUN_BOB = 0.035             # m: the pelvis bob amplitude of a run (lowest in mid-stance, highest in flight)
-
-
-def run_share(body: Body, vel) -> np.ndarray:
-    """0 walking, 1 running, eased between the Froude numbers of RUN_FROUDE (1.6-2.1 m/s for a 0.8 m leg)."""
-    froude = np.asarray(vel, float) ** 2 / (9.81 * float(body.leg_length.mean()))
-    return smoothstep((froude - RUN_FROUDE[0]) / (RUN_FROUDE[1] - RUN_FROUDE[0]))
-
-
-def swing_periods(body: Body, vel) -> np.ndarray:
-    """How long a foot swings, in step periods, at speed `vel`."""
-    run_swing = np.interp(vel, (2.5, 4.0), RUN_SWING)
-    r = run_share(body, vel)
-    return (1 - r) * WALK_SWING + r * run_swing
-
-
-def run_step_length(body: Body, vel) -> np.ndarray:
-    """A running step (m): 0.55 x stature at 2.5 m/s, growing 0.167 x stature per m/s (about 1.1 m at
-    3 m/s and 1.4 m at 4 m/s for 1.75 m), the cadence rising from ~2.6 to ~2.9 steps/s."""
-    return body.height * (0.55 + 0.167 * (np.clip(vel, 2.0, 6.0) - 2.5))
 
 
 def _tread_of(fl: Flight, along):
@@ -232,8 +220,9 @@ def _footsteps(body: Body, gait: Gait, scene: Scene, state: Stance, route: Route
         # more (both feet in the air: the flight), and it lands nearer under the body.
         v_land = float(np.interp(t_land, t, track.vel))
         r = float(run_share(body, v_land))
-        t_lift = int(round(time_at(land_ph - float(swing_periods(body, v_land)))))
-        t_mid = time_at(land_ph + WALK_MID + (RUN_MID - WALK_MID) * r)
+        swing = float(swing_periods(body, v_land))
+        t_lift = int(round(time_at(land_ph - swing)))
+        t_mid = time_at(land_ph + 1.02 - swing / 2)       # mid-stance: where the foot goes under the body
         if land_ph > phase[-1]:
             break
         # (plants from earlier behaviours landed before this walk began: frame 0 is their floor)

@@ -7,13 +7,12 @@ import pytest
 from model.skeleton import SMPLX22
 from model.world.activities import stance_at
 from model.world.behaviours import walk_segment
-from model.world.character import sample_body
+from model.world.character import sample_body, template_body
 from model.world.feet import SWING
-from model.world.locomotion import sample_gait
+from model.world.locomotion import run_share, sample_gait
 from model.world.paths import plan_route
 from model.world.timeline import Timeline
 from model.world.travel import body_speed, travel, travel_scene, travel_speed
-from model.world.walking import run_share
 
 ANKLES = [SMPLX22.index("left_ankle"), SMPLX22.index("right_ankle")]
 
@@ -84,3 +83,20 @@ def test_paces_span_walking_to_running_and_the_fastest_fit_the_legs():
     assert speeds.min() >= 0.5 and speeds.max() <= 4.0 and (speeds > 2.6).mean() > 0.15
     short, _, _ = _body(height=1.55)
     assert body_speed(short, 4.0) < 3.6                                         # a Froude number of 1.7
+
+
+@pytest.mark.parametrize("froude", [0.26, 0.29, 0.31, 0.36, 0.41, 0.5])
+def test_around_the_walk_to_run_switch_the_legs_keep_the_body_up(froude):
+    # A walk's footfalls with a run's swing (a foot in the air about one step period, no flight) left
+    # the stance legs no reach: a 1.9 m body at Froude 0.41 (1.88 m/s) sank to 8 cm above the floor.
+    body = template_body(1.9)
+    gait = sample_gait(np.random.default_rng(1), body)
+    scene = travel_scene(np.random.default_rng(0), "open", speed=3.0)
+    speed = float(np.sqrt(froude * 9.81 * body.leg_length.mean()))
+    rng = np.random.default_rng(2)
+    start = stance_at(body, gait, scene, 0, np.array((3.0, 3.0)), 0.0)
+    route = plan_route(scene, start.pelvis[:2], 0, np.array((25.0, 3.0)), 0, rng)
+    tl = Timeline(body, scene, start)
+    tl.add(*walk_segment(body, gait, scene, start, route, speed, None, rng))
+    m = tl.finish()
+    assert m.joints[:, 0, 2].min() > 0.6 * m.joints[0, 0, 2]
