@@ -26,13 +26,7 @@ def pose_error(pred: np.ndarray, true: np.ndarray, root: int) -> np.ndarray:
 
 def at_horizons(per_frame: np.ndarray, fps: float = 30.0) -> dict[str, float]:
     """per_frame: [T] (already averaged over samples) → {"0.5s": …, "1.0s": …, …, "mean": …}."""
-    out = {}
-    for s in HORIZONS_S:
-        i = int(round(s * fps)) - 1
-        if i < len(per_frame):
-            out[f"{s:.1f}s"] = float(per_frame[i])
-    out["mean"] = float(np.mean(per_frame))
-    return out
+    return {name: float(v[0]) for name, v in horizon_columns(np.asarray(per_frame)[None], fps).items()}
 
 
 def error_table(pred: np.ndarray, true: np.ndarray, root: int, fps: float = 30.0) -> dict:
@@ -42,7 +36,8 @@ def error_table(pred: np.ndarray, true: np.ndarray, root: int, fps: float = 30.0
 
 
 def horizon_columns(per_window: np.ndarray, fps: float = 30.0) -> dict[str, np.ndarray]:
-    """per_window: [W, T] errors → the columns of `at_horizons` per window: {"0.5s": [W], …, "mean": [W]}."""
+    """per_window: [W, T] errors → the value at each horizon that fits in T frames and the mean, per
+    window: {"0.5s": [W], …, "mean": [W]} (`at_horizons` is its one-row case)."""
     out = {}
     for s in HORIZONS_S:
         i = int(round(s * fps)) - 1
