@@ -17,7 +17,8 @@ Sequence files are those of `sequence_io` on a floor patch, with the clip's moti
 behaviour of every frame (`TYPES`), so the evaluation's per-behaviour tables are per motion type.
 With `--fitted K` every training clip is written instead as K scenes fitted around its motion
 (`model/world/fitted_room.py`: supports under its feet, seat and hands, a room and furniture around it,
-contact labels), `<clip>_s<k>.npz` with the clip as scene_id; validation and test keep the floor patch,
+contact labels), `<clip>_s<k>.npz` with the clip as scene_id, cut into pieces `<clip>_s<k>p<j>` where a
+stance foot finds no fitted surface (a rest that contradicts another); validation and test keep the floor patch,
 so evaluation stays on the motion as captured and comparable with and without fitted training scenes.
 """
 from __future__ import annotations
@@ -160,29 +161,34 @@ def split_table(frames: dict[str, dict[str, list[int]]]) -> str:
 
 
 def fitted_table(counts: dict[str, dict[str, float]]) -> str:
-    """Fitted training scenes per motion type as Markdown: counts[type] = minutes, clips, scenes and the
-    fitted boxes of each role (summed over the scenes)."""
+    """Fitted training scenes per motion type as Markdown: counts[type] = minutes, clips, scenes, the
+    minutes kept over all scenes (`fitted_pieces` cuts the stretches where a stance foot has no surface)
+    and the fitted boxes of each role (summed over the scenes)."""
     from ..world.fitted import ROLES
 
-    lines = ["| type | min | clips | scenes | " + " | ".join(ROLES) + " | unsupported rests |",
-             "|---|" + "---:|" * (len(ROLES) + 4)]
+    lines = ["| type | min | clips | scenes | min in scenes | cut % | " + " | ".join(ROLES) + " | unsupported rests |",
+             "|---|" + "---:|" * (len(ROLES) + 6)]
     for kind, c in counts.items():
-        lines.append(f"| {kind} | {c['minutes']:.2f} | {c['clips']} | {c['scenes']} | "
-                     + " | ".join(str(c[r]) for r in ROLES) + f" | {c['unsupported']} |")
+        cut = 100 * (1 - c["scene_minutes"] / max(c["minutes"] * c["scenes"] / max(c["clips"], 1), 1e-9))
+        lines.append(f"| {kind} | {c['minutes']:.2f} | {c['clips']} | {c['scenes']} | {c['scene_minutes']:.2f} | "
+                     f"{cut:.1f} | " + " | ".join(str(c[r]) for r in ROLES) + f" | {c['unsupported']} |")
     return "\n".join(lines)
 
 
 def _write_fitted(folder: Path, seq: MotionSequence, fitted: int, counts: dict) -> None:
     from ..world.fitted import ROLES
-    from ..world.fitted_room import fitted_sequence
+    from ..world.fitted_room import fitted_pieces
 
     kind = seq.behaviour_names[seq.behaviour[0]]
-    c = counts.setdefault(kind, {"minutes": 0.0, "clips": 0, "scenes": 0, "unsupported": 0} | dict.fromkeys(ROLES, 0))
+    c = counts.setdefault(kind, {"minutes": 0.0, "clips": 0, "scenes": 0, "scene_minutes": 0.0, "unsupported": 0}
+                          | dict.fromkeys(ROLES, 0))
     c["minutes"] += seq.frames / 30 / 60
     c["clips"] += 1
     for k in range(fitted):
-        variant, fit = fitted_sequence(seq, k)
-        save_sequence(folder / f"{variant.name}.npz", variant)
+        pieces, fit = fitted_pieces(seq, k)
+        for piece in pieces:
+            save_sequence(folder / f"{piece.name}.npz", piece)
+            c["scene_minutes"] += piece.frames / 30 / 60
         c["scenes"] += 1
         c["unsupported"] += fit.supports.unsupported
         for role in ROLES:
@@ -192,7 +198,7 @@ def _write_fitted(folder: Path, seq: MotionSequence, fitted: int, counts: dict) 
 def convert(root, out, doc: dict | None = None, log=print, fitted: int = 0) -> dict[str, int]:
     """Write every clip of every split as `<out>/<split>/<clip>.npz` and `<out>/index.json` (the clips
     and frames per split); prints the minutes and windows per motion type; returns the frames per split.
-    fitted > 0: each training clip as that many fitted scenes instead, `<clip>_s<k>.npz`."""
+    fitted > 0: each training clip as that many fitted scenes instead, `<clip>_s<k>[p<j>].npz`."""
     doc = doc or read_split()
     problems = check_files(root, doc)
     if problems:

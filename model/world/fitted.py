@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..skeleton import SMPLX22
-from .scenes import FURNITURE, PLATFORM, STEP_BOX, WALL
+from .scenes import FURNITURE, PLATFORM, STEP_BOX, WALL, surface_height
 
 J = SMPLX22.index
 FEET = np.array([[J("left_ankle"), J("left_foot")], [J("right_ankle"), J("right_foot")]])
@@ -33,6 +33,7 @@ PELVIS, NECK, HEAD, CHEST = J("pelvis"), J("neck"), J("head"), J("spine3")
 STILL_SPEED = 0.1           # m/s: a joint slower than this...
 STILL_FRAMES = 3            # ...for at least this many frames rests (a foot: is in stance)
 FLOOR_BAND = 0.02           # a foot resting at most this high stands on the floor
+SUPPORT_GAP = 0.02          # a stance foot is supported when a fitted surface is at most this far
 MERGE_DZ = 0.015            # rests this close in height share one box
 FOOT_PAD = 0.04             # the sole reaches this far beyond the ankle and foot joints
 SEAT_DROP = 0.085           # hip joints above the seat surface when sitting
@@ -120,6 +121,16 @@ def box_distance(p: np.ndarray, boxes: np.ndarray) -> np.ndarray:
         return np.full(p.shape[:-1], np.inf)
     gap = np.maximum(np.maximum(boxes[:, :3] - p[..., None, :], p[..., None, :] - boxes[:, 3:]), 0.0)
     return np.linalg.norm(gap, axis=-1).min(-1)
+
+
+def unsupported_stance(joints: np.ndarray, fps: float, tops: np.ndarray) -> np.ndarray:
+    """[F] bool: a stance foot whose sole is more than SUPPORT_GAP above or below the highest top of
+    `tops` [K, 6] under it (tops up to SUPPORT_GAP above the sole count; the floor is at 0): a rest that
+    contradicts another (the same spot 4-5 cm higher on a later visit, a foot paused over the floor
+    where the other foot slides), which no box fits with the other."""
+    low = sole(np.asarray(joints, float))
+    under = surface_height(np.asarray(tops, float).reshape(-1, 6), low[..., :2], low[..., 2] + SUPPORT_GAP - 0.05)
+    return (stance(joints, fps) & (np.abs(low[..., 2] - under) > SUPPORT_GAP)).any(1)
 
 
 class _Fitter:

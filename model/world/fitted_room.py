@@ -1,7 +1,8 @@
 """A scene fitted around a real clip: its supports (`fitted.py`), a room, the generator's furniture and
 clutter where the body never goes, the scene's points and which joint touches which point.
 
-    fit_scene(seq, seed)  ->  the clip as a MotionSequence in a fitted scene
+    fit_scene(seq, seed)          ->  the fitted scene (boxes, points, contact labels)
+    fitted_pieces(seq, k)         ->  the clip in scene k, cut where a stance foot has no surface
 
 Each seed gives another scene for the same motion: other box extents, room size, walls (some sides
 open, some with a door gap), ceiling or open sky, furniture. Walls stand outside the body's swept
@@ -22,7 +23,8 @@ import numpy as np
 
 from ..contact import ContactSpec
 from ..data.sequence_io import MotionSequence
-from .fitted import FEET, HIPS, PELVIS, SEAT_DROP, WRISTS, Supports, fit_supports, hand_rests, sitting, stance
+from .fitted import (FEET, HIPS, PELVIS, SEAT_DROP, WRISTS, Supports, fit_supports, hand_rests, sitting, stance,
+                     true_runs, unsupported_stance)
 from .furniture import furnish
 from .scenes import CEILING, FLOOR, WALL, Scene, SceneBuilder
 from .surfaces import near_path, nearest_point_index, sample_box_surfaces
@@ -34,6 +36,7 @@ CELL = 0.1                      # swept-area grid (m)
 OPEN_SIDE = 0.3                 # chance that a side of the room has no wall
 DOOR = 0.35                     # chance of a door gap in a wall
 CEILING_CHANCE = 0.6            # chance of a ceiling, where the body leaves room for one
+MIN_PIECE = 90                  # frames: a piece shorter than one training window (1 s + 2 s) is dropped
 _OBSTACLE = -1                  # kind of the swept-area boxes the furniture avoids (removed afterwards)
 
 
@@ -171,3 +174,30 @@ def fitted_sequence(seq: MotionSequence, k: int, seed: int = 0) -> tuple[MotionS
                          behaviour=seq.behaviour, behaviour_names=seq.behaviour_names,
                          solid_boxes=fit.boxes.astype(np.float32), solid_kinds=fit.kinds.astype(np.int8))
     return out, fit
+
+
+def supported_runs(joints: np.ndarray, fps: float, tops: np.ndarray, min_frames: int = MIN_PIECE,
+                   start: int = 0) -> list[tuple[int, int]]:
+    """(start, end) of the pieces of `joints` at least `min_frames` long in which every stance foot
+    (stance judged on the piece itself) rests within SUPPORT_GAP of a top of `tops` [K, 6] under it."""
+    miss = unsupported_stance(joints, fps, tops)
+    if not miss.any():
+        return [(start, start + len(joints))] if len(joints) >= min_frames else []
+    return [r for a, b in true_runs(~miss) if b - a >= min_frames
+            for r in supported_runs(joints[a:b], fps, tops, min_frames, start + a)]
+
+
+def fitted_pieces(seq: MotionSequence, k: int, seed: int = 0,
+                  min_frames: int = MIN_PIECE) -> tuple[list[MotionSequence], FittedScene]:
+    """Variant k of a clip in a fitted scene, cut into the pieces where every stance foot rests on a fitted
+    surface (`supported_runs`): one piece `<clip>_s<k>` when nothing is cut, else `<clip>_s<k>p<j>`."""
+    whole, fit = fitted_sequence(seq, k, seed)
+    runs = supported_runs(np.asarray(seq.joints, float), seq.fps, fit.boxes[fit.kinds != CEILING],
+                          min(min_frames, seq.frames))
+    if runs == [(0, seq.frames)]:
+        return [whole], fit
+    return [MotionSequence(joints=seq.joints[a:b], scene_points=fit.points, skeleton=seq.skeleton, fps=seq.fps,
+                           scene_id=seq.scene_id, name=f"{whole.name}p{j}", contact_joint_point=fit.contact[a:b],
+                           behaviour=None if seq.behaviour is None else seq.behaviour[a:b],
+                           behaviour_names=seq.behaviour_names, solid_boxes=whole.solid_boxes,
+                           solid_kinds=whole.solid_kinds) for j, (a, b) in enumerate(runs)], fit

@@ -11,7 +11,7 @@ from model.data import cmu as cmu_data
 from model.data.sequence_io import MotionSequence
 from model.skeleton import SMPLX22
 from model.world import fitted
-from model.world.fitted_room import fitted_sequence, swept_rects
+from model.world.fitted_room import MIN_PIECE, fitted_pieces, fitted_sequence, supported_runs, swept_rects
 from model.world.scenes import CEILING, FLOOR, points_in_boxes, surface_height
 
 J = SMPLX22.index
@@ -196,6 +196,7 @@ SITTING = ("01_06", "01_07")
 
 @pytest.fixture(scope="module")
 def real_fits():
+    """clip -> (the clip, its pieces in fitted scene 0, the scene)."""
     from blender_env import REPO_ROOT
 
     cmu = REPO_ROOT.parent / "shared" / "data" / "cmu"
@@ -205,7 +206,7 @@ def real_fits():
     out = {}
     for clip in REAL:
         seq = cmu_data.load_clip(cmu, clip, doc["clips"][clip])
-        out[clip] = (seq, *fitted_sequence(seq, 0))
+        out[clip] = (seq, *fitted_pieces(seq, 0))
     return out
 
 
@@ -219,23 +220,41 @@ def test_real_clips_hold_no_joint_inside_a_fitted_box(real_fits, clip):
 
 
 @pytest.mark.parametrize("clip", REAL)
-def test_real_stance_feet_rest_on_a_fitted_surface(real_fits, clip):
-    seq, _, fit = real_fits[clip]
-    gap, dist = support_gap(seq.joints, fit)
-    assert len(gap) > 100
+def test_every_stance_foot_of_a_fitted_piece_rests_on_a_fitted_surface(real_fits, clip):
+    seq, pieces, fit = real_fits[clip]
     # Some rests contradict the others (one foot at one spot 4-5 cm higher on another visit, a dancer's
-    # foot paused a few cm over the floor where the other foot slides): no box fits both, the rest stays
-    # on the surface below it.
-    assert np.mean(dist <= 0.02) >= 0.85 and dist.max() <= 0.12
-    assert np.all(gap > -0.02) and np.mean(np.abs(gap) <= 0.02) >= 0.75                  # always something under
+    # foot paused a few cm over the floor where the other foot slides): no box fits both, and the
+    # stretch is cut out of the fitted clip. What stays is most of it (97 % of the training clips' frames,
+    # 76 % of 01_06's, the worst), in pieces of a window or more.
+    assert sum(p.frames for p in pieces) >= 0.7 * seq.frames and all(p.frames >= MIN_PIECE for p in pieces)
+    for piece in pieces:
+        gap, dist = support_gap(piece.joints, fit)
+        assert len(gap) > 0 and dist.max() <= 0.02
+        assert np.all(gap > -0.02) and np.all(np.abs(gap) <= 0.02)          # always something under
+        assert np.array_equal(piece.solid_boxes, fit.boxes.astype(np.float32))
+
+
+def test_a_rest_no_surface_fits_is_cut_out_and_the_rest_kept():
+    """Stand 4 s, a foot held still 5 cm over the floor for 0.3 s, stand 4 s, on a floor alone: two
+    pieces, each without the hovering foot; none when a piece must be longer than either."""
+    hover = pose((0, 0, 0.95), (0.12, 0.1, 0.05), (0.12, -0.1, 0))
+    seq = sequence(standing(120) + [hover] * 9 + standing(120))
+    floor = np.array([[-5, -5, -0.1, 5, 5, 0.0]])
+    runs = supported_runs(seq.joints, 30.0, floor)
+    assert len(runs) == 2 and runs[0][0] == 0 and runs[-1][1] == seq.frames
+    kept = np.zeros(seq.frames, bool)
+    for a, b in runs:
+        kept[a:b] = True
+    assert all(b - a >= MIN_PIECE for a, b in runs) and not kept[121:128].any() and kept.sum() >= 230
+    assert supported_runs(seq.joints, 30.0, floor, min_frames=200) == []
 
 
 @pytest.mark.parametrize("clip", SITTING)
 def test_real_sitting_pelvises_have_a_seat_under_them(real_fits, clip):
-    seq, out, fit = real_fits[clip]
+    seq, _, fit = real_fits[clip]
     sit = fitted.sitting(seq.joints, 30)
     assert sit.any()
     pelvis = seq.joints[sit, J("pelvis")].astype(float)
     tops = surface_height(fit.boxes[fit.kinds != FLOOR], pelvis[:, :2], pelvis[:, 2] - 0.05)
     assert np.all((pelvis[:, 2] - tops >= 0.05) & (pelvis[:, 2] - tops <= 0.25))
-    assert np.mean(out.contact_joint_point[sit, J("pelvis")] >= 0) > 0.9
+    assert np.mean(fit.contact[sit, J("pelvis")] >= 0) > 0.9
