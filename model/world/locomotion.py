@@ -82,7 +82,7 @@ def sample_gait(rng: np.random.Generator, body: Body) -> Gait:
                 toe_out=u(0.02, 0.2), heel_strike=u(0.1, 0.3), toe_off=u(0.3, 0.6), clearance=u(0.03, 0.08),
                 arm_swing=u(0.12, 0.45), arm_base=u(-0.05, 0.12), arm_abduct=u(0.03, 0.14),
                 elbow=u(0.1, 0.45), lean=u(-0.03, 0.12), pelvis_tilt=u(-0.05, 0.12),
-                head_pitch=u(-0.05, 0.2), bob=u(0.008, 0.025), sway=u(0.01, 0.03), pelvis_rot=u(0.02, 0.09),
+                head_pitch=u(-0.05, 0.2), bob=u(0.008, 0.025), sway=u(0.01, 0.03), pelvis_rot=u(0.06, 0.16),
                 hip_drop=u(0.0, 0.06), turn_rate=u(2.0, 3.2), accel=u(1.0, 1.8), decel=u(1.0, 1.8),
                 lateral=u(1.2, 2.2), stair_cadence=u(1.6, 2.2), step_to=bool(rng.random() < 0.08))
 
