@@ -183,9 +183,10 @@ def evaluate(dataset, methods: dict, skeleton, batch_size: int = 8, tags: tuple[
     return res
 
 
-def methods_of(weights: Path, seed: int = 0) -> tuple[Forecaster, dict]:
+def methods_of(weights: Path, seed: int = 0, network_lengths: bool = False) -> tuple[Forecaster, dict]:
     """The shipped networks (with predicted and with true contacts, the w/o-contact ablation when its
-    file is there) and the three baselines, as evaluate()'s methods."""
+    file is there) and the three baselines, as evaluate()'s methods; network_lengths adds the model
+    without keeping the past's bone lengths (`Forecaster.keep_lengths`)."""
     model = Forecaster.from_files(weights / "contact_lite.safetensors", weights / "motion_lite.safetensors",
                                   device="cpu", seed=seed)
     methods = {
@@ -196,6 +197,9 @@ def methods_of(weights: Path, seed: int = 0) -> tuple[Forecaster, dict]:
     if nocontact.exists():
         ablation = Forecaster.from_files(None, nocontact, device="cpu", seed=seed)
         methods["model_without_contacts"] = lambda p, s, g: ablation.forecast_batch(p, s)
+    if network_lengths:
+        raw = Forecaster(model.contact_net, model.motion_net, model.meta, device="cpu", seed=seed, keep_lengths=False)
+        methods["model_network_lengths"] = lambda p, s, g: raw.forecast_batch(p, s)
     sk, contact = model.skeleton, model.meta.contact
     for b in (ZeroVelocity(sk, contact=contact), ConstantVelocity(sk, contact=contact),
               DampedConstantVelocity(sk, contact=contact)):
@@ -235,12 +239,14 @@ def main(argv=None) -> None:
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--network-lengths", action="store_true", help="also score the model with the network's "
+                    "own bone lengths (not the past's)")
     a = ap.parse_args(argv)
     if not a.data:
         ap.error("give at least one --data folder")
     if a.threads:
         torch.set_num_threads(a.threads)
-    model, methods = methods_of(Path(a.weights), a.seed)
+    model, methods = methods_of(Path(a.weights), a.seed, a.network_lengths)
     sets = {}
     for spec in a.data:
         folder, _, rest = spec.partition(":")

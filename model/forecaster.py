@@ -2,7 +2,9 @@
 
 Past joints [P, J, 3] and scene points [N, 3] in world space (metres, Z up) go in; future joints
 [T, J, 3], contact maps [T, J, N] and contact points [T, J, 4] in world space come out. Everything
-is computed relative to the root at the last observed frame, as the networks were trained.
+is computed relative to the root at the last observed frame, as the networks were trained. The
+forecast keeps the character's own bone lengths (the median over the past frames) and the network's
+bone directions (`keep_lengths`): a real skeleton's proportions are not the ones trained on.
 """
 from __future__ import annotations
 
@@ -24,7 +26,7 @@ from .checkpoint import (
 from .contact import contact_maps, contact_points
 from .contact_net import ContactNet, ContactNetConfig
 from .motion_net import MotionNet, MotionNetConfig
-from .skeleton import Skeleton, from_model_pose, get_skeleton, to_model_pose
+from .skeleton import Skeleton, bone_lengths, from_model_pose, get_skeleton, to_model_pose, with_bone_lengths
 
 
 @dataclass
@@ -84,11 +86,13 @@ class Forecaster:
     """Stage 1 (contact maps) then stage 2 (motion).
 
     contact_net may be None when the motion network was trained without contacts (the ablation).
+    keep_lengths: rebuild the forecast with the past's bone lengths (False: the network's own joints).
     """
 
     def __init__(self, contact_net: ContactNet | None, motion_net: MotionNet,
-                 meta: CheckpointMeta, device: str = "auto", seed: int = 0):
+                 meta: CheckpointMeta, device: str = "auto", seed: int = 0, keep_lengths: bool = True):
         self.meta = meta
+        self.keep_lengths = keep_lengths
         self.skeleton: Skeleton = get_skeleton(meta.skeleton)
         self.device = pick_device(device)
         self.seed = seed
@@ -100,7 +104,7 @@ class Forecaster:
 
     @classmethod
     def from_files(cls, contact_path=None, motion_path=None, device: str = "auto",
-                   seed: int = 0, skeleton: str | None = None) -> "Forecaster":
+                   seed: int = 0, skeleton: str | None = None, keep_lengths: bool = True) -> "Forecaster":
         """Load both stages; None takes the weights shipped in model/weights/."""
         motion_path = Path(motion_path or DEFAULT_MOTION_WEIGHTS)
         if not motion_path.exists():
@@ -116,7 +120,7 @@ class Forecaster:
                     raise CheckpointError(
                         f"checkpoint {contact_path}: {key} = {getattr(cmeta, key)} does not match "
                         f"{motion_path} ({getattr(meta, key)}); use two checkpoints of one training run")
-        return cls(contact, motion, meta, device=device, seed=seed)
+        return cls(contact, motion, meta, device=device, seed=seed, keep_lengths=keep_lengths)
 
     # -- the forecast ---------------------------------------------------------------------------
 
@@ -181,8 +185,12 @@ class Forecaster:
         timings["motion_net"] = time.perf_counter() - t2
         cont_world = cont.clone()
         cont_world[..., :3] += torch.from_numpy(origin).to(dev)[:, None, None] * cont[..., 3:]
+        joints = joints.cpu().numpy() + origin[:, None, None]
+        if self.keep_lengths:
+            lengths = np.median(bone_lengths(past_joints, sk), axis=1)          # [B, J-1]
+            joints = with_bone_lengths(joints, lengths[:, None], sk).astype(np.float32)
         return Forecast(
-            joints=joints.cpu().numpy() + origin[:, None, None],
+            joints=joints,
             contact_maps=maps.float().cpu().numpy(),
             contact_points=cont_world.cpu().numpy(),
             timings=timings, warnings=warnings)

@@ -101,3 +101,28 @@ def bone_lengths(joints: np.ndarray, skeleton: Skeleton) -> np.ndarray:
     """joints [..., J, 3] → [..., J-1] lengths of skeleton.bones (metres)."""
     p, c = np.array(skeleton.bones).T
     return np.linalg.norm(joints[..., c, :] - joints[..., p, :], axis=-1)
+
+
+def _root_outwards(skeleton: Skeleton) -> list[int]:
+    """Bone indices (into skeleton.bones) ordered so that every bone comes after its parent's bone."""
+    order, placed, bones = [], {skeleton.root}, list(skeleton.bones)
+    while len(order) < len(bones):
+        for k, (p, c) in enumerate(bones):
+            if p in placed and c not in placed:
+                order.append(k)
+                placed.add(c)
+    return order
+
+
+def with_bone_lengths(joints: np.ndarray, lengths: np.ndarray, skeleton: Skeleton) -> np.ndarray:
+    """joints [..., J, 3] rebuilt from the root outwards with each bone's direction and the given
+    lengths [..., J-1] (of skeleton.bones, broadcast over the leading axes): a forecast keeps the
+    character's own proportions. A bone of zero length keeps its parent's position."""
+    joints = np.asarray(joints, float)
+    out = joints.copy()
+    for k in _root_outwards(skeleton):
+        p, c = skeleton.bones[k]
+        d = joints[..., c, :] - joints[..., p, :]
+        n = np.linalg.norm(d, axis=-1, keepdims=True)
+        out[..., c, :] = out[..., p, :] + np.where(n > 1e-9, d / np.maximum(n, 1e-9), 0.0) * lengths[..., k, None]
+    return out

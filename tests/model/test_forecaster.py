@@ -6,6 +6,7 @@ from model.checkpoint import CheckpointError, CheckpointMeta, save_checkpoint
 from model.contact_net import ContactNet, ContactNetConfig
 from model.forecaster import Forecaster, pick_device
 from model.motion_net import MotionNet, MotionNetConfig
+from model.skeleton import SMPLX22, bone_lengths
 
 N = 600
 
@@ -147,3 +148,16 @@ def test_device_choice_is_checked():
     assert pick_device("auto").type in ("cpu", "cuda", "mps")
     with pytest.raises(ValueError, match="unknown device"):
         pick_device("tpu")
+
+
+def test_the_forecast_keeps_the_characters_bone_lengths_and_the_networks_directions(nets):
+    past, pts = _inputs()
+    kept = Forecaster(nets[0], nets[1], _meta(nets[1].config), device="cpu").forecast(past, pts).joints
+    raw = Forecaster(nets[0], nets[1], _meta(nets[1].config), device="cpu", keep_lengths=False).forecast(past, pts).joints
+    want = np.median(bone_lengths(past, SMPLX22), axis=0)
+    assert np.allclose(bone_lengths(kept, SMPLX22), want[None], atol=1e-5)
+    assert not np.allclose(bone_lengths(raw, SMPLX22), want[None], atol=1e-3)      # a random network bends them
+    p, c = np.array(SMPLX22.bones).T
+    d_raw, d_kept = raw[:, c] - raw[:, p], kept[:, c] - kept[:, p]
+    cos = (d_raw * d_kept).sum(-1) / np.linalg.norm(d_raw, axis=-1) / np.linalg.norm(d_kept, axis=-1)
+    assert np.allclose(cos, 1.0, atol=1e-5) and np.allclose(kept[:, 0], raw[:, 0], atol=1e-6)

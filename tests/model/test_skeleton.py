@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import torch
 
-from model.skeleton import GTAIM21, SMPLX22, from_model_pose, get_skeleton, to_model_pose
+from model.skeleton import GTAIM21, SMPLX22, bone_lengths, from_model_pose, get_skeleton, to_model_pose, with_bone_lengths
 
 
 def test_smplx_has_22_joints_rooted_at_the_pelvis_with_the_design_parents():
@@ -41,3 +41,19 @@ def test_unknown_skeleton_and_wrong_shapes_are_clear_errors():
         get_skeleton("mixamo")
     with pytest.raises(ValueError, match=r"needs \[\.\.\., 22, 3\]"):
         SMPLX22.check((30, 21, 3), "past joints")
+
+
+@pytest.mark.parametrize("skeleton", [SMPLX22, GTAIM21], ids=lambda s: s.name)
+def test_rebuilding_with_bone_lengths_keeps_every_direction_and_takes_the_lengths_given(skeleton):
+    g = np.random.default_rng(1)
+    joints = g.normal(size=(4, 7, skeleton.num_joints, 3))
+    lengths = g.uniform(0.05, 0.5, size=(4, 1, skeleton.num_joints - 1))       # one set per sequence
+    out = with_bone_lengths(joints, lengths, skeleton)
+    p, c = np.array(skeleton.bones).T
+    d_in, d_out = joints[..., c, :] - joints[..., p, :], out[..., c, :] - out[..., p, :]
+    assert np.allclose(bone_lengths(out, skeleton), np.broadcast_to(lengths, (4, 7, len(p))))
+    cos = (d_in * d_out).sum(-1) / np.linalg.norm(d_in, axis=-1) / np.linalg.norm(d_out, axis=-1)
+    assert np.allclose(cos, 1.0)
+    assert np.array_equal(out[..., skeleton.root, :], joints[..., skeleton.root, :])
+    # Its own lengths give the skeleton back.
+    assert np.allclose(with_bone_lengths(joints, bone_lengths(joints, skeleton), skeleton), joints)
