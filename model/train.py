@@ -25,6 +25,8 @@ from torch.utils.data import DataLoader, DistributedSampler
 from .checkpoint import CheckpointMeta, load_state, read_checkpoint, read_meta, save_checkpoint
 from .contact import ContactSpec, contact_maps
 from .contact_net import ContactNet, ContactNetConfig, contact_loss
+from .data.augment import Augment, with_time_scaled
+from .data.mixing import Mixed
 from .data.motion_windows import MotionWindows
 from .data.sequence_io import file_digest, load_split
 from .data.windows import WindowDataset
@@ -41,6 +43,13 @@ def parse_args(argv=None):
     ap.add_argument("--data", required=True, action="append",
                     help="folder of sequence files (its train split is used); repeat it to train on several "
                          "together, e.g. the synthetic world and real clips (--data data/synthetic --data data/cmu)")
+    ap.add_argument("--share", type=_floats, default=(), metavar="W1,W2,...",
+                    help="the part of each epoch's windows every --data folder fills, in their order (e.g. "
+                         "0.5,0.5; default: each folder's own number of windows)")
+    ap.add_argument("--speed-copies", type=_floats, default=(), metavar="R1,R2,...",
+                    help="add each locomotion sequence played at these rates (e.g. 0.85,1.15)")
+    ap.add_argument("--no-augment", action="store_true",
+                    help="no body changes (mirror, scale, proportions: model/data/augment.py), the yaw turn alone")
     ap.add_argument("--out", required=True, help="run folder for checkpoints and logs")
     ap.add_argument("--no-contact", action="store_true", help="stage 2 without contacts (the ablation)")
     ap.add_argument("--contacts", choices=["gt", "mix"], default="gt",
@@ -67,6 +76,16 @@ def parse_args(argv=None):
     ap.add_argument("--save-every", type=int, default=200, help="also checkpoint every this many steps")
     ap.add_argument("--no-progress", action="store_true")
     return ap.parse_args(argv)
+
+
+def _floats(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of numbers") from None
+    if any(v <= 0 for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r}: every value must be positive")
+    return values
 
 
 def build(args, skeleton):
@@ -109,11 +128,12 @@ def stage_loss(net, batch, args, cfg, skeleton, contact: ContactSpec) -> dict:
 
 # What a run was started with; --resume refuses to continue a run with other values.
 RECIPE = ("config", "batch_size", "epochs", "fixed_epochs", "lr", "num_points", "stride", "seed", "contacts",
-          "mix_fraction", "peak_weight")
+          "mix_fraction", "peak_weight", "share", "speed_copies", "no_augment")
 
 
 def recipe(args) -> dict:
-    return {k: getattr(args, k) for k in RECIPE}
+    """The recipe values as they read back from a checkpoint's JSON (lists, not tuples)."""
+    return {k: list(v) if isinstance(v, tuple) else v for k in RECIPE for v in [getattr(args, k)]}
 
 
 def checkpoint_meta(args, cfg, skeleton, epoch, steps, contact: ContactSpec) -> CheckpointMeta:
@@ -135,15 +155,24 @@ def training_items(args, d: Distributed, out: Path, contact: ContactSpec):
         stage1 = ContactNet(ContactNetConfig.from_dict(c_meta.config))
         load_state(stage1, tensors, args.contact_weights)
         stage1_id = file_digest(args.contact_weights)
-    sequences = [seq for folder in args.data for seq in load_split(folder, "train")]
-    windows = WindowDataset(sequences, num_points=args.num_points, radius=contact.radius,
-                            stride=args.stride, train=args.stage == "contact", seed=args.seed)
-    if args.stage == "contact":
-        return windows
-    return MotionWindows(windows, use_contact=not args.no_contact, stage1=stage1, stage1_id=stage1_id,
-                         mix=args.mix_fraction if stage1 is not None else 0.0, contact=contact, seed=args.seed,
-                         cache=out / "motion_windows.pt" if d.main and not args.no_contact else None,
-                         device=d.device, log=(lambda m: print(m, flush=True)) if d.main else (lambda *_: None))
+    if args.share and len(args.share) != len(args.data):
+        sys.exit(f"--share gives {len(args.share)} shares for {len(args.data)} --data folders")
+    folders = [with_time_scaled(load_split(folder, "train"), args.speed_copies) for folder in args.data]
+    sequences = [seq for seqs in folders for seq in seqs]
+    augment = None if args.no_augment else Augment()
+    windows = WindowDataset(sequences, num_points=args.num_points, radius=contact.radius, stride=args.stride,
+                            train=args.stage == "contact", seed=args.seed, augment=augment)
+    items = windows
+    if args.stage == "motion":
+        items = MotionWindows(windows, use_contact=not args.no_contact, stage1=stage1, stage1_id=stage1_id,
+                              mix=args.mix_fraction if stage1 is not None else 0.0, contact=contact, seed=args.seed,
+                              cache=out / "motion_windows.pt" if d.main and not args.no_contact else None,
+                              device=d.device, log=(lambda m: print(m, flush=True)) if d.main else (lambda *_: None),
+                              augment=augment)
+    if not args.share:
+        return items
+    folder_of = np.repeat(np.arange(len(folders)), [len(seqs) for seqs in folders])
+    return Mixed(items, folder_of[windows.items[:, 0]], args.share, seed=args.seed)
 
 
 def resume_state(args, out: Path, name: str, net, opt, sched, per_epoch: int, main: bool) -> tuple[int, int, int]:
@@ -156,8 +185,9 @@ def resume_state(args, out: Path, name: str, net, opt, sched, per_epoch: int, ma
     tensors, saved = read_checkpoint(out / f"{name}.safetensors")
     before = saved.extra.get("recipe")
     if before != recipe(args):
-        changed = ", ".join(f"--{k.replace('_', '-')} {before.get(k)!r} -> {getattr(args, k)!r}"
-                            for k in RECIPE if before and before.get(k) != getattr(args, k))
+        now = recipe(args)
+        changed = ", ".join(f"--{k.replace('_', '-')} {before.get(k)!r} -> {now[k]!r}"
+                            for k in RECIPE if before and before.get(k) != now[k])
         why = changed or "from before recipes were recorded"
         sys.exit(f"{out / name} was trained with other settings ({why}); "
                  "resume it with the same ones, or train into another --out")

@@ -23,6 +23,7 @@ import torch
 
 from ..contact import ContactSpec, contact_maps, contact_points, nearest_contact_points
 from ..skeleton import to_model_pose
+from .augment import Augment
 from .windows import WindowDataset, random_turn
 
 _CACHE_VERSION = 1
@@ -32,13 +33,13 @@ class MotionWindows(torch.utils.data.Dataset):
     def __init__(self, windows: WindowDataset, use_contact: bool = True, stage1: torch.nn.Module | None = None,
                  stage1_id: str = "", mix: float = 0.0, contact: ContactSpec = ContactSpec(),
                  translation: float = 0.5, seed: int = 0, batch_size: int = 32, cache: Path | None = None,
-                 device: torch.device | str = "cpu", log=print):
+                 device: torch.device | str = "cpu", log=print, augment: Augment | None = None):
         """windows: an unaugmented (train=False) WindowDataset, whose point samples fix the contact
         points. stage1: the contact network for the mix (None: true contact points only); stage1_id
         names its weights in the cache key. mix: the fraction of items given stage 1's points. contact: the
         constants the contact points are found with (stage 1's, when there is one).
         cache: a file to read the contact points from when it was built from the same windows and
-        weights, and to write them to otherwise."""
+        weights, and to write them to otherwise. augment: the body changes each item draws (`augment.py`)."""
         if windows.train:
             raise ValueError("MotionWindows needs an unaugmented WindowDataset (train=False); "
                              "it turns the items itself")
@@ -48,6 +49,7 @@ class MotionWindows(torch.utils.data.Dataset):
         self.past, self.future = windows.past, windows.future
         self.use_contact, self.mix = use_contact, float(mix)
         self.translation, self.seed, self.epoch = float(translation), seed, 0
+        self.augment = augment
         self.true_contacts = self.stage1_contacts = None
         if not use_contact:
             return
@@ -102,11 +104,17 @@ class MotionWindows(torch.utils.data.Dataset):
     def __getitem__(self, k: int) -> dict:
         rng = np.random.default_rng([self.seed, self.epoch, int(k)])
         joints, origin = self.windows.window_joints(k)
+        joints = joints - origin
+        change = self.augment.draw(rng, self.skeleton) if self.augment is not None else None
+        if change is not None:
+            joints = change.joints(joints, self.skeleton)
         _, shift, rot = random_turn(rng, self.translation)
-        item = {"joints": torch.from_numpy(((joints - origin) @ rot.T + shift).astype(np.float32))}
+        item = {"joints": torch.from_numpy((joints @ rot.T + shift).astype(np.float32))}
         if self.use_contact:
             source = self.stage1_contacts if self.mix and rng.random() < self.mix else self.true_contacts
             c = source[k].double().numpy()
+            if change is not None:
+                c = change.contacts(c, self.skeleton)
             flag = c[..., 3:] > 0.5
             xyz = np.where(flag, c[..., :3] @ rot.T + shift, 0.0)
             item["contacts"] = torch.from_numpy(np.concatenate([xyz, flag], -1).astype(np.float32))

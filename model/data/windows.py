@@ -27,6 +27,7 @@ import torch
 from ..contact import ContactSpec
 from ..skeleton import get_skeleton
 from ..world.kinematics import rot_z
+from .augment import Augment
 from .sequence_io import MotionSequence
 
 
@@ -40,7 +41,8 @@ def random_turn(rng: np.random.Generator, translation: float) -> tuple[float, np
 class WindowDataset(torch.utils.data.Dataset):
     def __init__(self, sequences: list[MotionSequence], past: int = 30, future: int = 60, stride: int = 5,
                  radius: float = ContactSpec.radius, num_points: int = 5000, train: bool = False,
-                 translation: float = 0.5, seed: int = 0, fps: float = 30.0):
+                 translation: float = 0.5, seed: int = 0, fps: float = 30.0, augment: Augment | None = None):
+        """augment: the body changes a training item draws (`augment.py`; None: none), before its turn."""
         if not sequences:
             raise ValueError("WindowDataset needs at least one sequence")
         names = {s.skeleton for s in sequences}
@@ -55,6 +57,7 @@ class WindowDataset(torch.utils.data.Dataset):
         self.past, self.future, self.stride = past, future, stride
         self.radius, self.num_points = float(radius), num_points
         self.train, self.translation, self.seed = train, float(translation), seed
+        self.augment = augment
         self.epoch = 0
         self.with_contacts = all(s.contact_joint_point is not None for s in sequences)
         # Behaviour tags only where every sequence has them under the same names (not a synthetic and
@@ -157,6 +160,11 @@ class WindowDataset(torch.utils.data.Dataset):
             contact[flag, :3] = cloud[idx[flag]] - origin
             contact[..., 3] = flag
         yaw, shift = 0.0, np.zeros(3)
+        if self.train and self.augment is not None:
+            change = self.augment.draw(rng, self.skeleton)
+            joints, points = change.joints(joints, self.skeleton), change.points(points)
+            if contact is not None:
+                contact = change.contacts(contact, self.skeleton)
         if self.train:
             yaw, shift, rot = random_turn(rng, self.translation)
             joints = joints @ rot.T + shift

@@ -152,3 +152,18 @@ def test_training_mixes_a_synthetic_folder_and_a_folder_of_real_clips_on_a_floor
     assert key["sequences"] == [s.name for s in synthetic] + ["07_01"]
     per_clip = {i: n for i, n in zip(*np.unique(np.array(key["items"])[:, 0], return_counts=True))}
     assert per_clip[len(synthetic)] == per_clip[0]      # the real clip gives as many windows as its twin
+
+
+def test_shares_and_speed_copies_shape_what_training_reads(data, tmp_path):
+    _train(data, tmp_path / "run", "--data", str(data), "--share", "0.7,0.3", "--speed-copies", "0.8,1.2",
+           "--stage", "motion", "--epochs", "1", "--batch-size", "4", "--max-steps", "2", "--threads", "1")
+    _, meta = read_checkpoint(tmp_path / "run" / "motion.safetensors")
+    assert meta.extra["recipe"]["share"] == [0.7, 0.3] and meta.extra["recipe"]["no_augment"] is False
+    names = torch.load(tmp_path / "run" / "motion_windows.pt", weights_only=False)["key"]["sequences"]
+    walking = [s.name for s in load_split(data, "train") if np.median(np.linalg.norm(np.diff(s.joints[:, 0, :2], axis=0),
+                                                                                     axis=-1)) * 30 > 0.5]
+    assert walking and {f"{n}_x0.8" for n in walking} | {f"{n}_x1.2" for n in walking} <= set(names)
+    r = subprocess.run([sys.executable, "-m", "model.train", "--data", str(data), "--out", str(tmp_path / "bad"),
+                        "--share", "1,1", "--stage", "motion"], cwd=REPO, capture_output=True, text=True, timeout=120,
+                       env=dict(os.environ, PYTHONPATH=str(REPO)))
+    assert r.returncode != 0 and "2 shares for 1 --data folders" in r.stderr
