@@ -169,7 +169,7 @@ def fitted_table(counts: dict[str, dict[str, float]]) -> str:
     lines = ["| type | min | clips | scenes | min in scenes | cut % | " + " | ".join(ROLES) + " | unsupported rests |",
              "|---|" + "---:|" * (len(ROLES) + 6)]
     for kind, c in counts.items():
-        cut = 100 * (1 - c["scene_minutes"] / max(c["minutes"] * c["scenes"] / max(c["clips"], 1), 1e-9))
+        cut = max(0.0, 100 * (1 - c["scene_minutes"] / max(c["minutes"] * c["scenes"] / max(c["clips"], 1), 1e-9)))
         lines.append(f"| {kind} | {c['minutes']:.2f} | {c['clips']} | {c['scenes']} | {c['scene_minutes']:.2f} | "
                      f"{cut:.1f} | " + " | ".join(str(c[r]) for r in ROLES) + f" | {c['unsupported']} |")
     return "\n".join(lines)
