@@ -14,7 +14,7 @@ import torch
 from torch import nn
 
 from .dct import dct_matrix, dct_of_padded, idct_matrix
-from .layers import init_small
+from .layers import facing_turn, init_small, turn_points
 from .pvcnn import FeaturePropagation, FPSpec, SASpec, SetAbstraction
 
 # The authors' blocks (their stage-1 config; docs/method.md §5): 15.23M params.
@@ -70,10 +70,15 @@ class ContactNetConfig:
     sa_blocks: tuple[SASpec, ...] = LITE_SA_BLOCKS
     fp_blocks: tuple[FPSpec, ...] = LITE_FP_BLOCKS
     head_hidden: int = 128
+    # Read every window turned about +z so the last observed hips line up with +x (stage 2's
+    # `canonical`); the maps do not change with the turn. False: the paper's world orientation.
+    canonical: bool = False
+    hips: tuple[int, int] = (1, 2)
 
     def __post_init__(self):
         self.sa_blocks = _as_tuples(self.sa_blocks)
         self.fp_blocks = _as_tuples(self.fp_blocks)
+        self.hips = tuple(self.hips)
         if len(self.sa_blocks) != len(self.fp_blocks):
             raise ValueError(f"ContactNetConfig needs one FP block per SA block, got "
                              f"{len(self.sa_blocks)} SA and {len(self.fp_blocks)} FP blocks")
@@ -174,6 +179,9 @@ class ContactNet(nn.Module):
         authors).
         """
         self._check_inputs(pose, points, past_maps)
+        if self.config.canonical:
+            turn = facing_turn(pose, self.config.hips)
+            pose, points = turn_points(pose, turn), turn_points(points, turn)
         b, _, j, n = past_maps.shape
         coeffs = self.input_coefficients(past_maps)                   # [B, L*J, N]
         coords = points.transpose(1, 2)                               # [B, 3, N]

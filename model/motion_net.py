@@ -12,7 +12,7 @@ import torch
 import torch.nn as nn
 
 from .dct import dct_matrix, dct_of_padded, idct_matrix
-from .layers import init_small
+from .layers import facing_turn, init_small, turn_points
 
 
 @dataclass
@@ -137,24 +137,6 @@ class MotionNet(nn.Module):
             out.append(y)
             y_prev = y
         return torch.stack(out, dim=1), root_path
-
-
-def facing_turn(pose: torch.Tensor, hips) -> torch.Tensor:
-    """[B, 3, 3] rotations about +z that turn each window's last observed left-minus-right hip
-    vector onto +x. pose: [B, P, J*3] (any layout where hip differences are positions)."""
-    last = pose[:, -1].reshape(pose.shape[0], -1, 3)
-    across = last[:, hips[0], :2] - last[:, hips[1], :2]
-    yaw = torch.atan2(across[:, 1], across[:, 0])
-    c, s, zero, one = torch.cos(yaw), torch.sin(yaw), torch.zeros_like(yaw), torch.ones_like(yaw)
-    return torch.stack([torch.stack([c, s, zero], -1), torch.stack([-s, c, zero], -1),
-                        torch.stack([zero, zero, one], -1)], 1)
-
-
-def turn_points(x: torch.Tensor, turn: torch.Tensor) -> torch.Tensor:
-    """Apply [B, 3, 3] rotations to [B, ..., 3k] coordinates (k points per row, xyz each)."""
-    shape = x.shape
-    pts = x.reshape(shape[0], -1, 3)
-    return (pts @ turn.transpose(1, 2)).reshape(shape)
 
 
 def motion_loss(y: torch.Tensor, root_path: torch.Tensor, target: torch.Tensor,

@@ -61,6 +61,8 @@ def parse_args(argv=None):
     ap.add_argument("--init", help="start from the weights of this checkpoint of the same stage (fine-tuning)")
     ap.add_argument("--peak-weight", type=float, default=0.0,
                     help="stage 1: weight of the per-joint peak term of the contact loss (0: eq. 7 alone)")
+    ap.add_argument("--facing", action="store_true",
+                    help="stage 1: read each window turned to the character's facing, as stage 2 does")
     ap.add_argument("--epochs", type=int, default=10)
     ap.add_argument("--fixed-epochs", type=float, default=0, help="epochs at full lr before the decay")
     ap.add_argument("--batch-size", type=int, default=32, help="global batch, split over processes")
@@ -91,6 +93,8 @@ def _floats(text: str) -> tuple[float, ...]:
 def build(args, skeleton):
     if args.stage == "contact":
         cfg = getattr(ContactNetConfig, args.config)(num_joints=skeleton.num_joints)
+        cfg.canonical = args.facing
+        cfg.hips = (skeleton.index("left_hip"), skeleton.index("right_hip"))
         return ContactNet(cfg), cfg
     cfg = getattr(MotionNetConfig, args.config)(num_joints=skeleton.num_joints, root=skeleton.root)
     cfg.use_contact = not args.no_contact
@@ -128,7 +132,7 @@ def stage_loss(net, batch, args, cfg, skeleton, contact: ContactSpec) -> dict:
 
 # What a run was started with; --resume refuses to continue a run with other values.
 RECIPE = ("config", "batch_size", "epochs", "fixed_epochs", "lr", "num_points", "stride", "seed", "contacts",
-          "mix_fraction", "peak_weight", "share", "speed_copies", "no_augment")
+          "mix_fraction", "peak_weight", "share", "speed_copies", "no_augment", "facing")
 
 
 def recipe(args) -> dict:

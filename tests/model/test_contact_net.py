@@ -155,3 +155,33 @@ def test_the_peak_term_scores_each_joints_largest_value_per_frame():
     # peaks: joint 0 predicted 0.25 instead of 1 (error 0.75), joints 1-2 0.25 instead of 0
     expected = plain + 2.0 * (0.75 ** 2 + 2 * 0.25 ** 2) / 3
     assert contact_loss(flat, target, peak_weight=2.0).item() == pytest.approx(expected)
+
+
+def test_the_facing_frame_makes_the_maps_independent_of_the_window_heading():
+    """Turned to the character's facing, stage 1 gives the same maps whichever way the window faces."""
+    from model.layers import turn_points
+    from model.skeleton import to_model_pose
+
+    torch.manual_seed(0)
+    cfg = ContactNetConfig.lite()
+    cfg.canonical = True
+    net = ContactNet(cfg).eval()
+    torch.nn.init.normal_(net.out_mlp[-1].weight, std=0.1)          # a residual that depends on its input
+    g = torch.Generator().manual_seed(1)
+    joints = torch.randn(2, 30, 22, 3, generator=g) * 0.4
+    points = torch.randn(2, 300, 3, generator=g)
+    maps = torch.rand(2, 30, 22, 300, generator=g)
+    a = net(to_model_pose(joints, 0), points, maps)
+    yaw = torch.tensor([0.7, -2.1])
+    c, s = torch.cos(yaw), torch.sin(yaw)
+    z, o = torch.zeros(2), torch.ones(2)
+    turn = torch.stack([torch.stack([c, -s, z], -1), torch.stack([s, c, z], -1), torch.stack([z, z, o], -1)], 1)
+    b = net(to_model_pose(turn_points(joints.reshape(2, -1, 3), turn).reshape(joints.shape), 0),
+            turn_points(points, turn), maps)
+    assert torch.allclose(a, b, atol=1e-4)
+    cfg.canonical = False
+    world = ContactNet(cfg).eval()
+    world.load_state_dict(net.state_dict())
+    c = world(to_model_pose(turn_points(joints.reshape(2, -1, 3), turn).reshape(joints.shape), 0),
+              turn_points(points, turn), maps)
+    assert (world(to_model_pose(joints, 0), points, maps) - c).abs().max() > 100 * (a - b).abs().max()
