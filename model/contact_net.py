@@ -206,15 +206,25 @@ class ContactNet(nn.Module):
         return torch.matmul(idct, out).reshape(b, -1, j, n)
 
 
-def contact_loss(pred: torch.Tensor, target: torch.Tensor, peak_weight: float = 0.0) -> torch.Tensor:
+def contact_loss(pred: torch.Tensor, target: torch.Tensor, peak_weight: float = 0.0,
+                 peak_at: str = "max") -> torch.Tensor:
     """Eq. 7: squared error, averaged over the (P+T)*J*N entries and the batch.
 
     pred, target: [B, P+T, J, N]. A mean, not the authors' sum (docs/method.md §8).
-    peak_weight > 0 adds the squared error of each joint's largest map value per frame (averaged
-    over B*(P+T)*J), the value a contact flag is decided on: a mean over N points lets an uncertain
-    future flatten the peak below the flag threshold at little cost, the peak term does not.
+    peak_weight > 0 adds a squared error per joint and frame (averaged over B*(P+T)*J) on the value a
+    contact flag is decided on: a mean over N points lets an uncertain future flatten the peak below
+    the flag threshold at little cost, the peak term does not. peak_at "max": the predicted map's
+    largest value against the true one's; "true": the predicted value at the true map's peak point
+    against that peak (the contact point itself, not any point, must stand out).
     """
     loss = (pred - target).square().mean()
     if peak_weight:
-        loss = loss + peak_weight * (pred.amax(-1) - target.amax(-1)).square().mean()
+        peak, where = target.max(-1)
+        if peak_at == "max":
+            got = pred.amax(-1)
+        elif peak_at == "true":
+            got = pred.gather(-1, where[..., None])[..., 0]
+        else:
+            raise ValueError(f"peak_at must be 'max' or 'true', not {peak_at!r}")
+        loss = loss + peak_weight * (got - peak).square().mean()
     return loss

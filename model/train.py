@@ -61,6 +61,9 @@ def parse_args(argv=None):
     ap.add_argument("--init", help="start from the weights of this checkpoint of the same stage (fine-tuning)")
     ap.add_argument("--peak-weight", type=float, default=0.0,
                     help="stage 1: weight of the per-joint peak term of the contact loss (0: eq. 7 alone)")
+    ap.add_argument("--peak-at", choices=["max", "true"], default="max",
+                    help="stage 1's peak term: on the predicted map's largest value, or on its value at the true "
+                         "contact point")
     ap.add_argument("--facing", action="store_true",
                     help="stage 1: read each window turned to the character's facing, as stage 2 does")
     ap.add_argument("--epochs", type=int, default=10)
@@ -121,7 +124,7 @@ def stage_loss(net, batch, args, cfg, skeleton, contact: ContactSpec) -> dict:
         with torch.autocast(joints.device.type, enabled=False):
             target = contact_maps(joints, points, contact.sigma)                 # [B, P+T, J, N]
         pred = net(pose, points, target[:, :p])
-        return {"loss": contact_loss(pred.float(), target, args.peak_weight)}
+        return {"loss": contact_loss(pred.float(), target, args.peak_weight, args.peak_at)}
     # The contact points come with the items (MotionWindows): the true ones, or with --contacts mix
     # stage 1's for a fraction of the windows, as the forecaster gives them at test time, so the
     # motion network learns how far to trust them (it is never told which it got).
@@ -132,7 +135,7 @@ def stage_loss(net, batch, args, cfg, skeleton, contact: ContactSpec) -> dict:
 
 # What a run was started with; --resume refuses to continue a run with other values.
 RECIPE = ("config", "batch_size", "epochs", "fixed_epochs", "lr", "num_points", "stride", "seed", "contacts",
-          "mix_fraction", "peak_weight", "share", "speed_copies", "no_augment", "facing")
+          "mix_fraction", "peak_weight", "share", "speed_copies", "no_augment", "facing", "peak_at")
 
 
 def recipe(args) -> dict:

@@ -157,6 +157,19 @@ def test_the_peak_term_scores_each_joints_largest_value_per_frame():
     assert contact_loss(flat, target, peak_weight=2.0).item() == pytest.approx(expected)
 
 
+def test_the_true_point_peak_term_scores_the_value_at_the_true_contact_point():
+    target = torch.zeros(1, 1, 2, 4)
+    target[0, 0, 0, 1] = 1.0                       # joint 0 touches point 1
+    wrong = torch.zeros_like(target)
+    wrong[0, 0, 0, 3] = 1.0                        # a peak as high, at the wrong point
+    plain = contact_loss(wrong, target).item()
+    assert contact_loss(wrong, target, peak_weight=1.0).item() == pytest.approx(plain)         # max: no cost
+    # at the true point 0 instead of 1 for joint 0; joint 1's map is all zeros, its first point scored
+    assert contact_loss(wrong, target, 1.0, peak_at="true").item() == pytest.approx(plain + 1.0 / 2)
+    with pytest.raises(ValueError, match="peak_at"):
+        contact_loss(wrong, target, 1.0, peak_at="mean")
+
+
 def test_the_facing_frame_makes_the_maps_independent_of_the_window_heading():
     """Turned to the character's facing, stage 1 gives the same maps whichever way the window faces."""
     from model.layers import turn_points
