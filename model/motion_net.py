@@ -141,25 +141,35 @@ class MotionNet(nn.Module):
 
 def motion_loss(y: torch.Tensor, root_path: torch.Tensor, target: torch.Tensor,
                 contacts: torch.Tensor | None, cfg: MotionNetConfig,
-                weights: tuple[float, float, float] = (1.0, 1.0, 0.1)) -> dict[str, torch.Tensor]:
+                weights: tuple[float, float, float] = (1.0, 1.0, 0.1), distance: str = "square") -> dict[str, torch.Tensor]:
     """Paper eq. 10-13, as means.
+
+    distance: "square" (the paper's squared L2 per joint) or "l2" (the L2 distance itself, what the
+    path and pose errors measure: a large error on a few windows weighs less than with squares).
 
     y: [B, T, J*3] predicted future poses; root_path: [B, P+T, 3]; target: [B, P+T, J, 3] global
     joints in the same frame; contacts: [B, T, J, 4] ground-truth future contact points (None
     skips the contact prior). weights = (lambda_root, lambda_local, lambda_contact).
     Returns {"loss", "root", "local", "contact"}.
     """
+    if distance not in ("square", "l2"):
+        raise ValueError(f"distance must be 'square' or 'l2', not {distance!r}")
     j, root, p = cfg.num_joints, cfg.root, cfg.past
     others = [k for k in range(j) if k != root]
+
+    def dist(a, b):
+        d2 = (a - b).square().sum(-1)
+        return d2 if distance == "square" else (d2 + 1e-8).sqrt()
+
     fut = target[:, p:]
     true_root = fut[:, :, root]                                           # [B, T, 3]
     # eq. 10: the future root path (the authors also score the 30 past frames).
     pred_root = root_path[:, p:]
-    l_root = (pred_root - true_root).square().sum(-1).mean()
+    l_root = dist(pred_root, true_root).mean()
     # eq. 11: root-relative pose of the non-root joints.
     yl = y.reshape(*y.shape[:2], j, 3)
     true_local = fut - true_root[:, :, None]
-    l_local = (yl[:, :, others] - true_local[:, :, others]).square().sum(-1).mean()
+    l_local = dist(yl[:, :, others], true_local[:, :, others]).mean()
     losses = {"root": l_root, "local": l_local}
     loss = weights[0] * l_root + weights[1] * l_local
     if contacts is not None:

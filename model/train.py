@@ -61,6 +61,8 @@ def parse_args(argv=None):
     ap.add_argument("--init", help="start from the weights of this checkpoint of the same stage (fine-tuning)")
     ap.add_argument("--peak-weight", type=float, default=0.0,
                     help="stage 1: weight of the per-joint peak term of the contact loss (0: eq. 7 alone)")
+    ap.add_argument("--motion-distance", choices=["square", "l2"], default="square",
+                    help="stage 2's loss per joint: the squared distance (the paper) or the distance itself")
     ap.add_argument("--peak-at", choices=["max", "true"], default="max",
                     help="stage 1's peak term: on the predicted map's largest value, or on its value at the true "
                          "contact point")
@@ -130,12 +132,12 @@ def stage_loss(net, batch, args, cfg, skeleton, contact: ContactSpec) -> dict:
     # motion network learns how far to trust them (it is never told which it got).
     cont = batch.get("contacts") if cfg.use_contact else None
     y, root = net(pose, cont)
-    return motion_loss(y.float(), root.float(), joints, cont, cfg)
+    return motion_loss(y.float(), root.float(), joints, cont, cfg, distance=args.motion_distance)
 
 
 # What a run was started with; --resume refuses to continue a run with other values.
 RECIPE = ("config", "batch_size", "epochs", "fixed_epochs", "lr", "num_points", "stride", "seed", "contacts",
-          "mix_fraction", "peak_weight", "share", "speed_copies", "no_augment", "facing", "peak_at")
+          "mix_fraction", "peak_weight", "share", "speed_copies", "no_augment", "facing", "peak_at", "motion_distance")
 
 
 def recipe(args) -> dict:

@@ -1,3 +1,5 @@
+import numpy as np
+import pytest
 import torch
 
 from model.motion_net import MotionNet, MotionNetConfig, motion_loss
@@ -47,6 +49,13 @@ def test_motion_loss_terms_match_equations_10_to_12_by_hand():
     d2 = 0.03 ** 2 * 2 + (0.03 + 0.05) ** 2
     assert torch.isclose(out["contact"], torch.tensor(d2 / 22), rtol=1e-4)
     assert torch.isclose(out["loss"], out["root"] + out["local"] + 0.1 * out["contact"])
+    # The distance itself instead of its square: what the path and pose errors measure.
+    l2 = motion_loss(y, root, joints, cont, cfg, distance="l2")
+    assert torch.isclose(l2["root"], torch.tensor(np.sqrt(3) * 0.02, dtype=torch.float32), rtol=1e-4)
+    assert torch.isclose(l2["local"], torch.tensor(np.sqrt(3) * 0.01, dtype=torch.float32), rtol=1e-3)
+    assert torch.isclose(l2["contact"], out["contact"])
+    with pytest.raises(ValueError, match="distance"):
+        motion_loss(y, root, joints, cont, cfg, distance="l1")
 
 
 def test_gradients_reach_every_parameter():
