@@ -46,6 +46,8 @@ def parse_args(argv=None):
     ap.add_argument("--share", type=_floats, default=(), metavar="W1,W2,...",
                     help="the part of each epoch's windows every --data folder fills, in their order (e.g. "
                          "0.5,0.5; default: each folder's own number of windows)")
+    ap.add_argument("--epoch-windows", type=int, default=0,
+                    help="with --share: windows per epoch (default: all the folders' windows)")
     ap.add_argument("--speed-copies", type=_floats, default=(), metavar="R1,R2,...",
                     help="add each locomotion sequence played at these rates (e.g. 0.85,1.15)")
     ap.add_argument("--no-augment", action="store_true",
@@ -137,7 +139,8 @@ def stage_loss(net, batch, args, cfg, skeleton, contact: ContactSpec) -> dict:
 
 # What a run was started with; --resume refuses to continue a run with other values.
 RECIPE = ("config", "batch_size", "epochs", "fixed_epochs", "lr", "num_points", "stride", "seed", "contacts",
-          "mix_fraction", "peak_weight", "share", "speed_copies", "no_augment", "facing", "peak_at", "motion_distance")
+          "mix_fraction", "peak_weight", "peak_at", "facing", "share", "epoch_windows", "speed_copies",
+          "no_augment", "motion_distance")
 
 
 def recipe(args) -> dict:
@@ -164,6 +167,8 @@ def training_items(args, d: Distributed, out: Path, contact: ContactSpec):
         stage1 = ContactNet(ContactNetConfig.from_dict(c_meta.config))
         load_state(stage1, tensors, args.contact_weights)
         stage1_id = file_digest(args.contact_weights)
+    if args.epoch_windows and not args.share:
+        sys.exit("--epoch-windows needs --share (the part of each epoch every --data folder fills)")
     if args.share and len(args.share) != len(args.data):
         sys.exit(f"--share gives {len(args.share)} shares for {len(args.data)} --data folders")
     folders = [with_time_scaled(load_split(folder, "train"), args.speed_copies) for folder in args.data]
@@ -181,7 +186,7 @@ def training_items(args, d: Distributed, out: Path, contact: ContactSpec):
     if not args.share:
         return items
     folder_of = np.repeat(np.arange(len(folders)), [len(seqs) for seqs in folders])
-    return Mixed(items, folder_of[windows.items[:, 0]], args.share, seed=args.seed)
+    return Mixed(items, folder_of[windows.items[:, 0]], args.share, seed=args.seed, length=args.epoch_windows)
 
 
 def resume_state(args, out: Path, name: str, net, opt, sched, per_epoch: int, main: bool) -> tuple[int, int, int]:

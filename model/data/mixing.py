@@ -1,9 +1,9 @@
 """A training epoch drawn from several data sets in set shares: neither the synthetic world nor the
 real clips dominates because one of them happens to have more windows.
 
-Each epoch, set f contributes round(share_f x the total number of windows) of its windows, drawn
-without repeats while it has enough (whole shuffled rounds of it, then a partial one, when it has
-fewer), reproducibly from (seed, epoch). The epoch's length stays the total number of windows.
+Each epoch, set f contributes round(share_f x the epoch's length) of its windows, drawn without
+repeats while it has enough (whole shuffled rounds of it, then a partial one, when it has fewer),
+reproducibly from (seed, epoch). The epoch's length is the total number of windows, or `length`.
 """
 from __future__ import annotations
 
@@ -12,9 +12,10 @@ import torch
 
 
 class Mixed(torch.utils.data.Dataset):
-    def __init__(self, dataset, source: np.ndarray, shares, seed: int = 0):
+    def __init__(self, dataset, source: np.ndarray, shares, seed: int = 0, length: int = 0):
         """dataset: any training set with set_epoch; source [len(dataset)] the set of each item (0..S-1);
-        shares [S] the part of an epoch each set fills (normalised to sum to 1)."""
+        shares [S] the part of an epoch each set fills (normalised to sum to 1); length: windows per
+        epoch (0: len(dataset))."""
         source = np.asarray(source, int)
         shares = np.asarray(shares, float)
         if len(source) != len(dataset):
@@ -26,8 +27,9 @@ class Mixed(torch.utils.data.Dataset):
         for f, m in enumerate(self.members):
             if shares[f] > 0 and len(m) == 0:
                 raise ValueError(f"set {f} has a share of the epoch but no windows")
-        want = np.floor(shares / shares.sum() * len(dataset)).astype(int)
-        want[np.argmax(shares)] += len(dataset) - want.sum()
+        length = int(length) or len(dataset)
+        want = np.floor(shares / shares.sum() * length).astype(int)
+        want[np.argmax(shares)] += length - want.sum()
         self.want = want
         self.set_epoch(0)
 

@@ -40,6 +40,13 @@ def test_each_set_fills_its_share_of_an_epoch_and_a_small_set_repeats_in_whole_r
     assert np.array_equal([mixed[k] for k in range(len(mixed))], drawn)
 
 
+def test_an_epoch_of_a_set_length_keeps_the_shares():
+    source = np.r_[np.zeros(100, int), np.ones(10, int)]
+    mixed = Mixed(Items(110), source, (0.75, 0.25), length=40)
+    drawn = np.array([mixed[k] for k in range(len(mixed))])
+    assert len(mixed) == 40 and (drawn < 100).sum() == 30 and len(np.unique(drawn)) == 40
+
+
 def test_a_zero_share_leaves_a_set_out_and_bad_shares_are_refused():
     source = np.r_[np.zeros(8, int), np.ones(4, int)]
     mixed = Mixed(Items(12), source, (1.0, 0.0))
