@@ -4,7 +4,11 @@ Past joints [P, J, 3] and scene points [N, 3] in world space (metres, Z up) go i
 [T, J, 3], contact maps [T, J, N] and contact points [T, J, 4] in world space come out. Everything
 is computed relative to the root at the last observed frame, as the networks were trained. The
 forecast keeps the character's own bone lengths (the median over the past frames) and the network's
-bone directions (`keep_lengths`): a real skeleton's proportions are not the ones trained on.
+bone directions (`keep_lengths`): a real skeleton's proportions are not the ones trained on. The
+motion checkpoint may carry a pose gain (`pose_gain` in its metadata, set by `python -m model.calibrate`
+on the validation splits): the forecast's root-relative pose moves that share of the way from the last
+observed pose to the network's, a shrinkage that trades a network sure of another person's style for
+the safer hold.
 """
 from __future__ import annotations
 
@@ -37,6 +41,14 @@ class Forecast:
     contact_points: np.ndarray   # [T, J, 4] [x, y, z, flag]; zeros where not in contact
     timings: dict = field(default_factory=dict)    # seconds per step
     warnings: list = field(default_factory=list)   # sentences for the user
+
+
+def with_pose_gain(joints: np.ndarray, last: np.ndarray, gain: float, root: int) -> np.ndarray:
+    """joints [B, T, J, 3] with each frame's root-relative pose moved from the last observed one
+    (last [B, J, 3]) by `gain` of the way to its own; the root path as it is."""
+    held = last - last[:, root:root + 1]
+    local = joints - joints[:, :, root:root + 1]
+    return (joints[:, :, root:root + 1] + held[:, None] + gain * (local - held[:, None])).astype(joints.dtype)
 
 
 def pick_device(device: str = "auto") -> torch.device:
@@ -87,12 +99,15 @@ class Forecaster:
 
     contact_net may be None when the motion network was trained without contacts (the ablation).
     keep_lengths: rebuild the forecast with the past's bone lengths (False: the network's own joints).
+    pose_gain: None takes the motion checkpoint's (1.0 when it has none).
     """
 
     def __init__(self, contact_net: ContactNet | None, motion_net: MotionNet,
-                 meta: CheckpointMeta, device: str = "auto", seed: int = 0, keep_lengths: bool = True):
+                 meta: CheckpointMeta, device: str = "auto", seed: int = 0, keep_lengths: bool = True,
+                 pose_gain: float | None = None):
         self.meta = meta
         self.keep_lengths = keep_lengths
+        self.pose_gain = float(meta.extra.get("pose_gain", 1.0) if pose_gain is None else pose_gain)
         self.skeleton: Skeleton = get_skeleton(meta.skeleton)
         self.device = pick_device(device)
         self.seed = seed
@@ -104,7 +119,8 @@ class Forecaster:
 
     @classmethod
     def from_files(cls, contact_path=None, motion_path=None, device: str = "auto",
-                   seed: int = 0, skeleton: str | None = None, keep_lengths: bool = True) -> "Forecaster":
+                   seed: int = 0, skeleton: str | None = None, keep_lengths: bool = True,
+                   pose_gain: float | None = None) -> "Forecaster":
         """Load both stages; None takes the weights shipped in model/weights/."""
         motion_path = Path(motion_path or DEFAULT_MOTION_WEIGHTS)
         if not motion_path.exists():
@@ -120,7 +136,7 @@ class Forecaster:
                     raise CheckpointError(
                         f"checkpoint {contact_path}: {key} = {getattr(cmeta, key)} does not match "
                         f"{motion_path} ({getattr(meta, key)}); use two checkpoints of one training run")
-        return cls(contact, motion, meta, device=device, seed=seed, keep_lengths=keep_lengths)
+        return cls(contact, motion, meta, device=device, seed=seed, keep_lengths=keep_lengths, pose_gain=pose_gain)
 
     # -- the forecast ---------------------------------------------------------------------------
 
@@ -186,6 +202,8 @@ class Forecaster:
         cont_world = cont.clone()
         cont_world[..., :3] += torch.from_numpy(origin).to(dev)[:, None, None] * cont[..., 3:]
         joints = joints.cpu().numpy() + origin[:, None, None]
+        if self.pose_gain != 1.0:
+            joints = with_pose_gain(joints, past_joints[:, -1], self.pose_gain, sk.root)
         if self.keep_lengths:
             lengths = np.median(bone_lengths(past_joints, sk), axis=1)          # [B, J-1]
             joints = with_bone_lengths(joints, lengths[:, None], sk).astype(np.float32)

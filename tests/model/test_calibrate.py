@@ -1,0 +1,77 @@
+"""The pose gain (model/calibrate.py, forecaster.with_pose_gain): chosen on validation windows, stored in
+the checkpoint, applied by the forecaster."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from model.baselines import ZeroVelocity
+from model.calibrate import pose_gain_errors, write_pose_gain
+from model.checkpoint import CheckpointMeta, save_checkpoint
+from model.data.windows import WindowDataset
+from model.forecaster import Forecaster, with_pose_gain
+from model.metrics import pose_error
+from model.motion_net import MotionNet, MotionNetConfig
+from model.skeleton import SMPLX22
+from model.data.sequence_io import MotionSequence
+
+
+def walking_sequence(frames):
+    """A rigid body gliding along +x at 1 m/s over a floor grid (its pose never changes)."""
+    g = np.random.default_rng(0)
+    offsets = g.normal(0, 0.3, (22, 3))
+    offsets[0] = 0
+    t = np.arange(frames) / 30.0
+    x = np.stack([t, np.zeros(frames), np.full(frames, 0.95)], -1)[:, None] + offsets[None]
+    grid = np.arange(-1, 7, 0.05)
+    floor = np.stack(np.meshgrid(grid, np.arange(-2, 2, 0.05)), -1).reshape(-1, 2)
+    return MotionSequence(joints=x, scene_points=np.c_[floor, np.zeros(len(floor))], skeleton="smplx22",
+                          fps=30.0, scene_id="s", name="walker")
+
+
+@pytest.fixture(scope="module")
+def motion(tmp_path_factory):
+    torch.manual_seed(0)
+    cfg = MotionNetConfig.lite()
+    cfg.use_contact = False
+    net = MotionNet(cfg).eval()
+    torch.nn.init.normal_(net.out_mlp.weight, std=0.02)            # a network whose pose moves
+    path = tmp_path_factory.mktemp("calibrate") / "motion.safetensors"
+    save_checkpoint(path, net.state_dict(), CheckpointMeta(stage="motion", config=cfg.to_dict(), skeleton="smplx22",
+                                                            num_points=256))
+    return path
+
+
+def test_a_gain_of_zero_holds_the_last_pose_and_one_keeps_the_forecast():
+    g = np.random.default_rng(0)
+    joints, last = g.normal(size=(2, 5, 22, 3)), g.normal(size=(2, 22, 3))
+    held = with_pose_gain(joints, last, 0.0, 0)
+    assert np.allclose(held[:, :, 0], joints[:, :, 0])
+    assert np.allclose(held - held[:, :, :1], (last - last[:, :1])[:, None])
+    assert np.allclose(with_pose_gain(joints, last, 1.0, 0), joints)
+    half = with_pose_gain(joints, last, 0.5, 0)
+    assert np.allclose(half, (held + joints) / 2)
+
+
+def test_the_gains_are_scored_on_windows_stored_in_the_checkpoint_and_used(motion):
+    windows = WindowDataset([walking_sequence(frames=150)], num_points=256, stride=10)
+    model = Forecaster.from_files(None, motion, device="cpu", keep_lengths=False, pose_gain=1.0)
+    table = pose_gain_errors(model, windows, gains=(0.0, 0.5, 1.0))
+    # Gain 0 is zero velocity's pose: the last pose held.
+    zv = ZeroVelocity(SMPLX22)
+    items = [windows[k] for k in range(len(windows))]
+    j = torch.stack([it["joints"] for it in items]).numpy()
+    held = zv.forecast_batch(j[:, :30], np.zeros((len(items), 1, 3))).joints
+    assert table[0.0] == pytest.approx(pose_error(held, j[:, 30:], 0).mean(), abs=1e-3)
+    assert table[0.0] < 1e-3 < table[0.5] < table[1.0]          # a pose that never changes: the hold is best
+    with pytest.raises(ValueError, match="without its own gain"):
+        pose_gain_errors(Forecaster.from_files(None, motion, device="cpu"), windows)
+
+    write_pose_gain(motion, 0.5, table, "walker:val")
+    again = Forecaster.from_files(None, motion, device="cpu")
+    assert again.pose_gain == 0.5 and again.meta.extra["pose_gain_table"]["0.5"] == pytest.approx(table[0.5])
+    past = j[:1, :30]
+    a = again.forecast_batch(past, np.zeros((1, 1, 3))).joints
+    b = Forecaster.from_files(None, motion, device="cpu", pose_gain=1.0).forecast_batch(past, np.zeros((1, 1, 3))).joints
+    assert not np.allclose(a, b, atol=1e-4) and np.allclose(a[:, :, 0], b[:, :, 0], atol=1e-5)
