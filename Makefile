@@ -69,24 +69,36 @@ batch: $(STAMP)
 	zip=$$($(PY) tests/build_extension.py --output-dir dist) && \
 	$(PY) contact_forecast_addon/batch.py --extension "$$zip" $(BATCH_ARGS)
 
-# The shipped `lite` weights from scratch on this 2-core CPU: the synthetic world; stage 1 (eq. 7),
-# then 300 steps more with the peak term (so uncertain futures keep their contact peaks); stage 2
-# on a mix of 80 % stage-1 and 20 % true contact points (its items and their contact points are found
-# once, runs/lite/motion_windows.pt) and its w/o-contact ablation side by side, one thread each.
+# The shipped `lite` weights from scratch on this 2-core CPU, from the synthetic world and the real CMU
+# training clips in scenes fitted around them, each filling half of every epoch (the real clips are a
+# fifth of the windows; alone they would teach one salsa couple's style, the synthetic world alone its
+# own walk), with body changes (mirror, scale, proportions) and locomotion at 0.85x and 1.15x speed.
+# Stage 1 (eq. 7) in the facing frame, then 300 steps more with the peak term at the true contact
+# point; stage 2 on a mix of 80 % stage-1 and 20 % true contact points (its items found once,
+# runs/lite/motion_windows.pt) and its w/o-contact ablation with the identical recipe, side by side,
+# one thread each; then each one's pose gain chosen on the CMU validation split (model/calibrate.py).
 # Every stage resumes from its last checkpoint, so running `make train` again continues it.
 DATA ?= data/synthetic
+CMU ?= ../shared/data/cmu
+REAL ?= data/cmu
 RUN ?= runs/lite
-TRAIN := $(PY) -m model.train --config lite --data $(DATA) --num-points 2048 --resume --no-progress
-STAGE2 := --stage motion --batch-size 64 --stride 10 --epochs 60 --threads 1
-train: $(STAMP)
+FITTED ?= data/cmu_fitted
+MIX := --data $(DATA) --data $(FITTED) --share 0.5,0.5 --speed-copies 0.85,1.15
+TRAIN := $(PY) -m model.train --config lite --num-points 2048 --resume --no-progress $(MIX)
+STAGE1 := --stage contact --facing --batch-size 8 --stride 10 --epochs 1 --epoch-windows 9600 --threads 2
+STAGE2 := --stage motion --batch-size 64 --stride 20 --epochs 15 --threads 1
+CALIBRATE := $(PY) -m model.calibrate --data $(REAL):val:10 --threads 2
+train: $(STAMP) $(FITTED)/index.json $(REAL)/index.json
 	@test -f $(DATA)/index.json || $(PY) -m model.data.synthetic --out $(DATA) --sequences 300 --seed 0
-	$(TRAIN) --out $(RUN) --stage contact --batch-size 8 --stride 10 --epochs 1 --threads 2
-	$(TRAIN) --out $(RUN)/peak --stage contact --batch-size 8 --stride 10 --epochs 1 --max-steps 300 --threads 2 \
-	  --init $(RUN)/contact.safetensors --peak-weight 0.01 --lr 2e-4
+	$(TRAIN) --out $(RUN) $(STAGE1)
+	$(TRAIN) --out $(RUN)/peak $(STAGE1) --max-steps 300 --init $(RUN)/contact.safetensors \
+	  --peak-weight 0.01 --peak-at true --lr 2e-4
 	$(TRAIN) --out $(RUN) $(STAGE2) --contacts mix --mix-fraction 0.8 --contact-weights $(RUN)/peak/contact.safetensors \
 	  > $(RUN)/motion.out 2>&1 & \
 	$(TRAIN) --out $(RUN) $(STAGE2) --no-contact > $(RUN)/motion_nocontact.out 2>&1; \
 	s=$$?; wait $$! || s=1; cat $(RUN)/motion.out $(RUN)/motion_nocontact.out; exit $$s
+	$(CALIBRATE) --motion $(RUN)/motion.safetensors --contact $(RUN)/peak/contact.safetensors
+	$(CALIBRATE) --motion $(RUN)/motion_nocontact.safetensors
 	mkdir -p model/weights
 	cp $(RUN)/peak/contact.safetensors model/weights/contact_lite.safetensors
 	cp $(RUN)/motion.safetensors model/weights/motion_lite.safetensors
@@ -94,12 +106,14 @@ train: $(STAMP)
 
 # The real CMU clips (outside the repository: CMU=<folder with INDEX.md>) as sequence files of the
 # committed split (model/data/splits/cmu.json, every file checked against its SHA-256).
-CMU ?= ../shared/data/cmu
-REAL ?= data/cmu
 $(REAL)/index.json: model/data/splits/cmu.json | $(STAMP)
 	@test -f $(CMU)/INDEX.md || { echo "no CMU clips at $(CMU): give their folder as CMU=..."; exit 2; }
 	$(PY) -m model.data.cmu convert --root $(CMU) --out $(REAL)
 real-data: $(REAL)/index.json
+# The training clips in 4 scenes fitted around each (validation and test on their floor, as in $(REAL)).
+$(FITTED)/index.json: model/data/splits/cmu.json | $(STAMP)
+	@test -f $(CMU)/INDEX.md || { echo "no CMU clips at $(CMU): give their folder as CMU=..."; exit 2; }
+	$(PY) -m model.data.cmu convert --root $(CMU) --out $(FITTED) --fitted 4
 
 # The paper's tables for the shipped weights on the synthetic test split and, where the CMU clips are
 # at $(CMU), on the real validation and test splits (windows every 10 frames there); then the world
