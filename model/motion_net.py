@@ -141,7 +141,8 @@ class MotionNet(nn.Module):
 
 def motion_loss(y: torch.Tensor, root_path: torch.Tensor, target: torch.Tensor,
                 contacts: torch.Tensor | None, cfg: MotionNetConfig,
-                weights: tuple[float, float, float] = (1.0, 1.0, 0.1), distance: str = "square") -> dict[str, torch.Tensor]:
+                weights: tuple[float, float, float] = (1.0, 1.0, 0.1),
+                distance: str = "square") -> dict[str, torch.Tensor]:
     """Paper eq. 10-13, as means.
 
     distance: "square" (the paper's squared L2 per joint) or "l2" (the L2 distance itself, what the

@@ -23,8 +23,20 @@ import numpy as np
 
 from ..contact import ContactSpec
 from ..data.sequence_io import MotionSequence
-from .fitted import (FEET, HIPS, PELVIS, SEAT_DROP, WRISTS, Supports, fit_supports, hand_rests, sitting, stance,
-                     true_runs, unsupported_stance)
+from .fitted import (
+    FEET,
+    HIPS,
+    PELVIS,
+    SEAT_DROP,
+    WRISTS,
+    Supports,
+    fit_supports,
+    hand_rests,
+    sitting,
+    stance,
+    true_runs,
+    unsupported_stance,
+)
 from .furniture import furnish
 from .scenes import CEILING, FLOOR, WALL, Scene, SceneBuilder
 from .surfaces import near_path, nearest_point_index, sample_box_surfaces

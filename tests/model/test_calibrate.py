@@ -9,12 +9,12 @@ import torch
 from model.baselines import ZeroVelocity
 from model.calibrate import pose_gain_errors, write_pose_gain
 from model.checkpoint import CheckpointMeta, save_checkpoint
+from model.data.sequence_io import MotionSequence
 from model.data.windows import WindowDataset
 from model.forecaster import Forecaster, with_pose_gain
 from model.metrics import pose_error
 from model.motion_net import MotionNet, MotionNetConfig
 from model.skeleton import SMPLX22
-from model.data.sequence_io import MotionSequence
 
 
 def walking_sequence(frames):
@@ -73,5 +73,6 @@ def test_the_gains_are_scored_on_windows_stored_in_the_checkpoint_and_used(motio
     assert again.pose_gain == 0.5 and again.meta.extra["pose_gain_table"]["0.5"] == pytest.approx(table[0.5])
     past = j[:1, :30]
     a = again.forecast_batch(past, np.zeros((1, 1, 3))).joints
-    b = Forecaster.from_files(None, motion, device="cpu", pose_gain=1.0).forecast_batch(past, np.zeros((1, 1, 3))).joints
+    plain = Forecaster.from_files(None, motion, device="cpu", pose_gain=1.0)
+    b = plain.forecast_batch(past, np.zeros((1, 1, 3))).joints
     assert not np.allclose(a, b, atol=1e-4) and np.allclose(a[:, :, 0], b[:, :, 0], atol=1e-5)

@@ -153,7 +153,8 @@ def test_device_choice_is_checked():
 def test_the_forecast_keeps_the_characters_bone_lengths_and_the_networks_directions(nets):
     past, pts = _inputs()
     kept = Forecaster(nets[0], nets[1], _meta(nets[1].config), device="cpu").forecast(past, pts).joints
-    raw = Forecaster(nets[0], nets[1], _meta(nets[1].config), device="cpu", keep_lengths=False).forecast(past, pts).joints
+    raw = Forecaster(nets[0], nets[1], _meta(nets[1].config), device="cpu", keep_lengths=False)
+    raw = raw.forecast(past, pts).joints
     want = np.median(bone_lengths(past, SMPLX22), axis=0)
     assert np.allclose(bone_lengths(kept, SMPLX22), want[None], atol=1e-5)
     assert not np.allclose(bone_lengths(raw, SMPLX22), want[None], atol=1e-3)      # a random network bends them

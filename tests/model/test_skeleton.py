@@ -2,7 +2,15 @@ import numpy as np
 import pytest
 import torch
 
-from model.skeleton import GTAIM21, SMPLX22, bone_lengths, from_model_pose, get_skeleton, to_model_pose, with_bone_lengths
+from model.skeleton import (
+    GTAIM21,
+    SMPLX22,
+    bone_lengths,
+    from_model_pose,
+    get_skeleton,
+    to_model_pose,
+    with_bone_lengths,
+)
 
 
 def test_smplx_has_22_joints_rooted_at_the_pelvis_with_the_design_parents():

@@ -160,8 +160,9 @@ def test_shares_and_speed_copies_shape_what_training_reads(data, tmp_path):
     _, meta = read_checkpoint(tmp_path / "run" / "motion.safetensors")
     assert meta.extra["recipe"]["share"] == [0.7, 0.3] and meta.extra["recipe"]["no_augment"] is False
     names = torch.load(tmp_path / "run" / "motion_windows.pt", weights_only=False)["key"]["sequences"]
-    walking = [s.name for s in load_split(data, "train") if np.median(np.linalg.norm(np.diff(s.joints[:, 0, :2], axis=0),
-                                                                                     axis=-1)) * 30 > 0.5]
+    speeds = {s.name: np.median(np.linalg.norm(np.diff(s.joints[:, 0, :2], axis=0), axis=-1)) * 30
+              for s in load_split(data, "train")}
+    walking = [name for name, v in speeds.items() if v > 0.5]
     assert walking and {f"{n}_x0.8" for n in walking} | {f"{n}_x1.2" for n in walking} <= set(names)
     r = subprocess.run([sys.executable, "-m", "model.train", "--data", str(data), "--out", str(tmp_path / "bad"),
                         "--share", "1,1", "--stage", "motion"], cwd=REPO, capture_output=True, text=True, timeout=120,

@@ -49,7 +49,8 @@ def test_a_drawn_change_keeps_the_legs_and_the_feet_on_the_floor(seed):
     assert np.allclose(y[:, 0], x[:, 0])
     upper = np.abs(after / before - 1).max(0) > 1e-6
     assert upper.sum() >= 10 and not upper[LEGS].any()
-    hips = lambda z: np.linalg.norm(z[:, J("left_hip"), :2] - z[:, J("right_hip"), :2], axis=-1)
+    def hips(z):
+        return np.linalg.norm(z[:, J("left_hip"), :2] - z[:, J("right_hip"), :2], axis=-1)
     assert np.allclose(hips(y) / hips(x), hips(y)[0] / hips(x)[0]) and 0.84 < hips(y)[0] / hips(x)[0] < 1.16
 
 
@@ -98,7 +99,8 @@ def test_time_scaling_plays_the_motion_faster_or_slower(walker):
     seq = walker(frames=121)                 # 1 m/s along +x
     fast, slow = time_scaled(seq, 1.2), time_scaled(seq, 0.8)
     assert fast.frames == 101 and slow.frames == 151 and fast.name == "walker_x1.2"
-    speed = lambda s: np.median(np.diff(s.joints[:, 0, 0])) * s.fps
+    def speed(s):
+        return np.median(np.diff(s.joints[:, 0, 0])) * s.fps
     assert speed(fast) == pytest.approx(1.2, rel=1e-4) and speed(slow) == pytest.approx(0.8, rel=1e-4)
     assert fast.contact_joint_point.shape == fast.joints.shape[:2] and fast.behaviour.shape == (fast.frames,)
     assert np.allclose(time_scaled(seq, 1.0).joints, seq.joints)
