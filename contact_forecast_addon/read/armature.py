@@ -30,6 +30,25 @@ def armature_object(armature):
     return obj
 
 
+def require_evaluated(context, obj) -> None:
+    """Refuse an armature the scene does not evaluate: its pose would read the same at every frame (a
+    forecast from a frozen past). Disabled in viewports (the monitor icon), in an excluded collection,
+    in a collection disabled in viewports, or not in the scene at all; hidden (the eye) is evaluated."""
+    if obj.evaluated_get(context.evaluated_depsgraph_get()).is_evaluated:
+        return
+    if obj.name not in context.scene.objects:
+        why = f"is not in the scene {context.scene.name!r}: link it to one of its collections"
+    elif obj.name not in context.view_layer.objects:
+        why = (f"is only in collections excluded from the view layer {context.view_layer.name!r}: tick its "
+               f"collection's checkbox in the Outliner")
+    elif obj.hide_viewport:
+        why = "is disabled in viewports (the monitor icon in the Outliner): enable it"
+    else:
+        why = "is in a collection disabled in viewports (the monitor icon in the Outliner): enable the collection"
+    raise ForecastError(f"Armature {obj.name!r} {why}. Blender does not evaluate its animation there, so its "
+                        f"past would read as one frozen pose")
+
+
 def collection_named(name: str, what: str):
     """The collection called `name` (None for ""); `what` names its role in the error."""
     import bpy

@@ -11,7 +11,7 @@ from ..rig.arrays import RigArrays
 from ..rig.frame_rate import forecast_frame_count
 from ..solve import bones, rigify
 from . import past as past_reading
-from .armature import armature_object
+from .armature import armature_object, require_evaluated
 from .joint_map import resolve_joint_map
 from .past_checks import body_height, looks_stepped
 
@@ -34,6 +34,7 @@ class Shot:
 def prepare_shot(context, armature, frame, joint_map: str, frames: int, model_fps: float) -> Shot:
     """The Shot of `armature` at `frame` (None: the current frame) keying `frames` model frames."""
     obj = armature_object(armature)
+    require_evaluated(context, obj)
     t0 = time.perf_counter()
     rig = past_reading.rig_arrays(obj)
     jmap = resolve_joint_map(obj, joint_map, rig)

@@ -117,6 +117,43 @@ def test_no_past_to_forecast_from(blender, shot):
     assert_refused(bpy, "no past motion to forecast from", armature=shot.name)
 
 
+def _alone_in(bpy, obj, name):
+    """Move obj into a new collection of its own under the scene's; return the collection."""
+    coll = bpy.data.collections.new(name)
+    bpy.context.scene.collection.children.link(coll)
+    for c in list(obj.users_collection):
+        c.objects.unlink(obj)
+    coll.objects.link(obj)
+    return coll
+
+
+@pytest.mark.parametrize("how", ["object disabled", "collection excluded", "collection disabled", "not in the scene"])
+def test_an_armature_the_scene_does_not_evaluate(blender, shot, how):
+    """Blender freezes such a rig's pose (0 m of root travel read where it moves 1.16 m): refused."""
+    bpy = blender.bpy
+    coll = _alone_in(bpy, shot, "Rig only")
+    if how == "object disabled":
+        shot.hide_viewport = True
+        message = "is disabled in viewports"
+    elif how == "collection excluded":
+        bpy.context.view_layer.layer_collection.children[coll.name].exclude = True
+        message = "only in collections excluded from the view layer"
+    elif how == "collection disabled":
+        coll.hide_viewport = True
+        message = "in a collection disabled in viewports"
+    else:
+        coll.objects.unlink(shot)
+        message = "is not in the scene"
+    assert_refused(bpy, message + ".* frozen pose", armature=shot.name)
+
+
+def test_a_hidden_armature_is_still_forecast(blender, shot, weights):
+    """Hidden with the eye, Blender still evaluates the rig: its real past is read."""
+    bpy = blender.bpy
+    shot.hide_set(True)
+    assert bpy.ops.contact_forecast.forecast(armature=shot.name) == {'FINISHED'}
+
+
 def test_edit_mode(blender, shot):
     bpy = blender.bpy
     bpy.context.view_layer.objects.active = shot
