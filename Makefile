@@ -70,14 +70,16 @@ batch: $(STAMP)
 	$(PY) contact_forecast_addon/batch.py --extension "$$zip" $(BATCH_ARGS)
 
 # The shipped `lite` weights from scratch on this 2-core CPU, from the synthetic world and the real CMU
-# training clips in scenes fitted around them, each filling half of every epoch (the real clips are a
-# fifth of the windows; alone they would teach one salsa couple's style, the synthetic world alone its
+# training clips in scenes fitted around them, each filling half of every epoch (the fitted clips are
+# four scenes of the same 26 minutes, 58 % of it one salsa couple; the synthetic world alone teaches its
 # own walk), with body changes (mirror, scale, proportions) and locomotion at 0.85x and 1.15x speed.
 # Stage 1 (eq. 7) in the facing frame, then 300 steps more with the peak term at the true contact
-# point; stage 2 on a mix of 80 % stage-1 and 20 % true contact points (its items found once,
-# runs/lite/motion_windows.pt) and its w/o-contact ablation with the identical recipe, side by side,
-# one thread each; then each one's pose gain chosen on the CMU validation split (model/calibrate.py).
-# Every stage resumes from its last checkpoint, so running `make train` again continues it.
+# point; stage 2 (its loss on the distance itself) on a mix of 80 % stage-1 and 20 % true contact
+# points (its items found once, runs/lite/motion_windows.pt) and its w/o-contact ablation with the
+# identical recipe, side by side, one thread each; then each one's pose gain chosen on the CMU
+# validation split (model/calibrate.py). Every stage resumes from its last checkpoint, so running
+# `make train` again continues it. The shipped weights are still those of the previous recipe
+# (synthetic world alone; model/weights/MODEL_CARD.md) until this one has run.
 DATA ?= data/synthetic
 CMU ?= ../shared/data/cmu
 REAL ?= data/cmu
@@ -86,7 +88,7 @@ FITTED ?= data/cmu_fitted
 MIX := --data $(DATA) --data $(FITTED) --share 0.5,0.5 --speed-copies 0.85,1.15
 TRAIN := $(PY) -m model.train --config lite --num-points 2048 --resume --no-progress $(MIX)
 STAGE1 := --stage contact --facing --batch-size 8 --stride 10 --epochs 1 --epoch-windows 9600 --threads 2
-STAGE2 := --stage motion --batch-size 64 --stride 20 --epochs 15 --threads 1
+STAGE2 := --stage motion --batch-size 64 --stride 20 --epochs 15 --threads 1 --motion-distance l2
 CALIBRATE := $(PY) -m model.calibrate --data $(REAL):val:10 --threads 2
 train: $(STAMP) $(FITTED)/index.json $(REAL)/index.json
 	@test -f $(DATA)/index.json || $(PY) -m model.data.synthetic --out $(DATA) --sequences 300 --seed 0
