@@ -22,6 +22,11 @@ def apply_forecast(armature, key_step: int = 1) -> int:
         raise ForecastError(f"The key step must be 1 or more frames (got {key_step})")
     if rec.forecast_action is None:
         raise ForecastError(f"The forecast action of {obj.name!r} was deleted: forecast again, then apply")
+    user = rec.user_action
+    if user is not None and user.library is not None:
+        raise ForecastError(f"The action {user.name!r} of {obj.name!r} is linked from {user.library.filepath} "
+                            f"and cannot be changed in this file: make it local (Object > Relations > Make "
+                            f"Local) or apply in the file it comes from. The forecast is still shown")
     source = keying.existing_channelbag(obj, rec.forecast_action)
     curves = {}
     for entry in rec.channels:
@@ -35,7 +40,6 @@ def apply_forecast(armature, key_step: int = 1) -> int:
         pick = (x > rec.frame + 1e-6) & (x <= rec.end + 1e-6)
         pick &= (np.abs((x - rec.frame) % key_step) < 1e-6) | (np.abs(x - rec.end) < 1e-6)
         curves[(path, int(index))] = (x[pick], y[pick], fc.evaluate(rec.frame))
-    user = rec.user_action
     ownership.remove_forecast(obj)
     if user is None:
         user = bpy.data.actions.new(f"{obj.name}Action")

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import blender_scenes as bs
 
@@ -33,3 +34,29 @@ def test_apply_with_a_key_step_writes_sparse_keys(blender, walk):
     curve = [fc for fc in bs.all_fcurves(bpy, user) if fc.data_path == 'pose.bones["left_knee"].rotation_quaternion'][0]
     frames = sorted(kp.co[0] for kp in curve.keyframe_points if 60 < kp.co[0] <= 90)
     assert frames == [65.0, 70.0, 75.0, 80.0, 85.0, 90.0]
+
+
+def test_apply_on_a_linked_action_is_refused_and_changes_nothing(blender, walk, tmp_path):
+    """Before: Apply wrote its keys into the library-linked action, a change held in memory only and gone
+    after save and reopen."""
+    bpy = blender.bpy
+    local = walk.animation_data.action
+    local.name = "LibraryWalk"
+    library = tmp_path / "walks.blend"
+    bpy.data.libraries.write(str(library), {local})
+    walk.animation_data.action = None
+    bpy.data.actions.remove(local)
+    with bpy.data.libraries.load(str(library), link=True) as (_, into):
+        into.actions = ["LibraryWalk"]
+    linked = into.actions[0]
+    walk.animation_data.action = linked
+    if getattr(linked, "slots", None):                      # Blender 4.4+: the action's slot for the rig
+        walk.animation_data.action_slot = linked.slots[0]
+    before = bs.fcurve_snapshot(bpy, linked)
+    assert bpy.ops.contact_forecast.forecast(armature=walk.name, frames=30) == {'FINISHED'}
+    with pytest.raises(RuntimeError, match="'LibraryWalk' of 'Hero' is linked from .*walks.blend"):
+        bpy.ops.contact_forecast.apply(armature=walk.name)
+    assert bs.fcurve_snapshot(bpy, linked) == before
+    assert walk.animation_data.action not in (None, linked)            # the forecast is still shown
+    assert bpy.ops.contact_forecast.clear(armature=walk.name) == {'FINISHED'}
+    assert walk.animation_data.action == linked and bs.fcurve_snapshot(bpy, linked) == before
