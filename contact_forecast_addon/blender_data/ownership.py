@@ -8,6 +8,11 @@ forecast keys into it, only when asked.
 Everything else a forecast makes (its collection, contact empties and their actions, the contact-map
 preview's object, mesh, node group and materials) is listed by ID pointer in the record's "parts"
 and tagged with PART, so Clear removes exactly those, after save and reopen too.
+
+Ownership follows the object, not the record: a duplicated rig (Shift+D) carries a copy of the record
+whose parts are still the original's (Blender remaps the pointers of what it duplicated, here the
+forecast action, and keeps the others), so a record's action and parts count for an object only
+where their owner tag names that object.
 """
 from __future__ import annotations
 
@@ -38,18 +43,40 @@ class ForecastRecord:
                                       # not animate: what they were before the forecast animated them
 
 
+def _owned_by(id_data, tag: str, obj) -> bool:
+    return id_data is not None and id_data.get(tag) == obj
+
+
 def record_of(obj) -> ForecastRecord | None:
+    """The record of the forecast shown on `obj`, with only the action and parts `obj` owns."""
     data = obj.get(RECORD)
     if data is None or not hasattr(data, "get"):
         return None
+    action = data.get("forecast_action")
     return ForecastRecord(
-        forecast_action=data.get("forecast_action"), user_action=data.get("user_action"),
+        forecast_action=action if _owned_by(action, OWNER, obj) else None, user_action=data.get("user_action"),
         user_slot=str(data.get("user_slot", "")), user_fake_user=bool(data.get("user_fake_user", False)),
         created_animation_data=bool(data.get("created_animation_data", False)),
         user_extrapolation=str(data.get("user_extrapolation", "")),
         frame=int(data.get("frame", 0)), end=int(data.get("end", 0)),
-        channels=list(data.get("channels", [])), parts=list(data.get("parts", [])),
+        channels=list(data.get("channels", [])), parts=_own_parts(obj, data.get("parts", [])),
         user_values=dict(zip(data.get("user_channels", []), data.get("user_values", []))))
+
+
+def _own_parts(obj, parts) -> list:
+    """The parts of a record that `obj` owns (a duplicate's record also lists its original's)."""
+    return [p for p in parts if _owned_by(p, PART, obj)]
+
+
+def _holders(action, obj) -> list:
+    """The other objects whose shown forecast keeps `action` as their user's action."""
+    out = []
+    for other in bpy.data.objects:
+        if other != obj and RECORD in other.keys():
+            rec = record_of(other)
+            if rec is not None and rec.user_action == action:
+                out.append(other)
+    return out
 
 
 def is_forecast_part(id_data) -> bool:
@@ -103,7 +130,8 @@ def create_forecast_action(obj, frame: int):
               "created_animation_data": int(created), "channels": []}
     if source is not None:
         record["user_action"] = source
-        record["user_fake_user"] = int(source.use_fake_user)
+        holders = _holders(source, obj)             # another rig sharing the action shows a forecast
+        record["user_fake_user"] = int(record_of(holders[0]).user_fake_user if holders else source.use_fake_user)
         source.use_fake_user = True
     elif ad is not None and len(ad.nla_tracks):
         # Animated by NLA strips only: the new action must not hold its first key over the past.
@@ -158,13 +186,13 @@ def own(obj, *ids) -> None:
     for id_data in ids:
         id_data[PART] = obj
     record = obj[RECORD]
-    record["parts"] = [p for p in record.get("parts", []) if p is not None] + list(ids)
+    record["parts"] = _own_parts(obj, record.get("parts", [])) + list(ids)
 
 
 def forecast_collection(context, obj):
     """The collection holding what the forecast on `obj` shows in the scene (made on first use,
     linked into the scene's own collection)."""
-    for part in obj[RECORD].get("parts", []):
+    for part in _own_parts(obj, obj[RECORD].get("parts", [])):
         if isinstance(part, bpy.types.Collection):
             return part
     coll = bpy.data.collections.new(f"{obj.name} [forecast]")
@@ -207,7 +235,7 @@ def remove_forecast(obj) -> bool:
         else:
             ad.action = None
     _restore_user_values(obj, rec)
-    if rec.user_action is not None:
+    if rec.user_action is not None and not _holders(rec.user_action, obj):
         rec.user_action.use_fake_user = rec.user_fake_user
     if rec.user_extrapolation and ad is not None:
         ad.action_extrapolation = rec.user_extrapolation

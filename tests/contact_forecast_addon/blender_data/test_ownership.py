@@ -93,3 +93,58 @@ def test_a_rig_without_animation_gets_its_forecast_removed_completely(blender, b
     assert rig.animation_data.action.name == "Hero [forecast]"
     a.clear(bpy.context, rig)
     assert rig.animation_data is None and len(bpy.data.actions) == 0
+
+
+def test_clearing_a_duplicated_rig_leaves_the_originals_forecast(blender, walk):
+    """Before: Clear on a copy made by Shift+D while the forecast was shown deleted the original's
+    empties, preview and forecast collection (the copied record listed them), and the original still
+    reported a forecast."""
+    bpy = blender.bpy
+    user = walk.animation_data.action
+    before, counts = bs.fcurve_snapshot(bpy, user), data_counts(bpy)
+    assert bpy.ops.contact_forecast.forecast(armature=walk.name, frames=30) == {'FINISHED'}
+    shown, parts = walk.animation_data.action, [p for p in walk["contact_forecast"]["parts"] if p is not None]
+    assert parts
+    for obj in bpy.context.selected_objects:
+        obj.select_set(False)
+    walk.select_set(True)
+    bpy.context.view_layer.objects.active = walk
+    bpy.ops.object.duplicate()
+    copy = bpy.context.view_layer.objects.active
+    assert copy != walk and "contact_forecast" in copy.keys()
+
+    assert bpy.ops.contact_forecast.clear(armature=copy.name) == {'FINISHED'}
+    assert copy.animation_data.action == user and "contact_forecast" not in copy.keys()
+    names = {n for kind in ("objects", "collections", "actions", "meshes", "materials", "node_groups")
+             for n in getattr(bpy.data, kind).keys()}
+    assert all(p.name in names for p in parts) and walk.animation_data.action == shown
+    assert user.use_fake_user                                # still held for the original's forecast
+
+    assert bpy.ops.contact_forecast.clear(armature=walk.name) == {'FINISHED'}
+    assert walk.animation_data.action == user and not user.use_fake_user
+    assert bs.fcurve_snapshot(bpy, user) == before
+    data = copy.data
+    bpy.data.objects.remove(copy)
+    bpy.data.armatures.remove(data)
+    assert data_counts(bpy) == counts
+
+
+def test_two_rigs_sharing_an_action_get_its_fake_user_back_as_it_was(blender, walk):
+    """Before: forecast A, forecast B, Clear A, Clear B left the shared action's fake user on (it was off)."""
+    bpy = blender.bpy
+    user = walk.animation_data.action
+    other = bs.build_rig(bpy, name="Twin")
+    other.location.x = 3.0
+    other.animation_data_create()
+    other.animation_data.action = user
+    if getattr(user, "slots", None):                        # Blender 4.4+: the rig's slot of the action
+        other.animation_data.action_slot = user.slots[0]
+    assert not user.use_fake_user
+    for order in ((walk, other), (other, walk)):
+        assert bpy.ops.contact_forecast.forecast(armature=walk.name, frames=20) == {'FINISHED'}
+        assert bpy.ops.contact_forecast.forecast(armature=other.name, frames=20) == {'FINISHED'}
+        assert bpy.ops.contact_forecast.clear(armature=order[0].name) == {'FINISHED'}
+        assert user.use_fake_user                        # the other forecast still holds it
+        assert bpy.ops.contact_forecast.clear(armature=order[1].name) == {'FINISHED'}
+        assert not user.use_fake_user
+        assert walk.animation_data.action == user and other.animation_data.action == user
