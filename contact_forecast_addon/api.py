@@ -27,7 +27,7 @@ from .read.armature import armature_object, collection_named
 from .read.joint_map import describe_joint_map, resolve_joint_map
 from .read.shot import prepare_shot, read_shot_past
 from .settings import AUTO, ForecastSettings
-from .write.apply import apply_forecast
+from .write.apply import apply_forecast, sharing_the_action as _sharing
 from .write.contacts import preview_joint_index, show_contacts
 from .write.keys import key_forecast
 
@@ -185,3 +185,8 @@ def apply(context, armature, key_step: int = 1) -> int:
     last frame), then clear it. Returns how many keys were written. Creates the user's action when
     the rig had none."""
     return apply_forecast(armature, key_step)
+
+
+def sharing_the_action(context, armature) -> list[str]:
+    """The names of the other objects animated by the armature's own action: Apply changes them too."""
+    return _sharing(armature)

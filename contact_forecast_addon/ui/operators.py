@@ -154,6 +154,7 @@ class CONTACT_FORECAST_OT_apply(bpy.types.Operator):
     def execute(self, context):
         step = self.key_step if self.properties.is_property_set("key_step") else settings_of(context).key_step
         try:
+            shared = api.sharing_the_action(context, _target_armature(self, context))
             count = api.apply(context, _target_armature(self, context), step)
         except ForecastError as e:
             self.report({'ERROR'}, str(e))
@@ -161,6 +162,9 @@ class CONTACT_FORECAST_OT_apply(bpy.types.Operator):
         except Exception:
             return _unexpected(self, context, "Apply")
         self.report({'INFO'}, f"Applied the forecast: {count} keys written")
+        if shared:
+            self.report({'WARNING'}, f"The action is shared: {', '.join(map(repr, shared))} moved with it "
+                                     f"(give a rig its own copy of the action to apply to it alone)")
         return {'FINISHED'}
 
 

@@ -8,6 +8,17 @@ from ..errors import ForecastError
 from ..read.armature import armature_object
 
 
+def sharing_the_action(armature) -> list[str]:
+    """The other objects that the forecast's Apply moves too: those animated by the same user action."""
+    import bpy
+
+    obj = armature_object(armature)
+    user = ownership.user_action(obj)
+    if user is None:
+        return []
+    return sorted(o.name for o in bpy.data.objects if o != obj and ownership.user_action(o) == user)
+
+
 def apply_forecast(armature, key_step: int = 1) -> int:
     """Write the forecast into the user's own action (a key every `key_step` frames, and on the
     last frame), then clear it. Returns how many keys were written. Creates the user's action when

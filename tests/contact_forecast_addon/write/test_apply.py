@@ -60,3 +60,21 @@ def test_apply_on_a_linked_action_is_refused_and_changes_nothing(blender, walk, 
     assert walk.animation_data.action not in (None, linked)            # the forecast is still shown
     assert bpy.ops.contact_forecast.clear(armature=walk.name) == {'FINISHED'}
     assert walk.animation_data.action == linked and bs.fcurve_snapshot(bpy, linked) == before
+
+
+def test_apply_on_a_rig_sharing_its_action_says_which_others_move(blender, walk, capfd):
+    """Before: Apply on one of two rigs sharing an action moved the other (1.9 m) without a word."""
+    bpy = blender.bpy
+    user = walk.animation_data.action
+    other = bs.build_rig(bpy, name="Twin")
+    other.animation_data_create()
+    other.animation_data.action = user
+    if getattr(user, "slots", None):                        # Blender 4.4+: the rig's slot of the action
+        other.animation_data.action_slot = user.slots[0]
+    assert blender.api.sharing_the_action(bpy.context, walk) == ["Twin"]
+    assert bpy.ops.contact_forecast.forecast(armature=walk.name, frames=20) == {'FINISHED'}
+    assert blender.api.sharing_the_action(bpy.context, walk) == ["Twin"]
+    capfd.readouterr()
+    assert bpy.ops.contact_forecast.apply(armature=walk.name) == {'FINISHED'}
+    assert "The action is shared: 'Twin' moved with it" in "".join(capfd.readouterr())
+    assert blender.api.sharing_the_action(bpy.context, other) == ["Hero"]
