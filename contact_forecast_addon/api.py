@@ -27,7 +27,8 @@ from .read.armature import armature_object, collection_named
 from .read.joint_map import describe_joint_map, resolve_joint_map
 from .read.shot import prepare_shot, read_shot_past
 from .settings import AUTO, ForecastSettings
-from .write.apply import apply_forecast, sharing_the_action as _sharing
+from .write.apply import apply_forecast
+from .write.apply import sharing_the_action as _sharing
 from .write.contacts import preview_joint_index, show_contacts
 from .write.keys import key_forecast
 
