@@ -33,7 +33,7 @@ from .write.contacts import preview_joint_index, show_contacts
 from .write.keys import key_forecast
 
 __all__ = ["ForecastSettings", "ForecastResult", "ForecastError", "forecast", "key_prediction",
-           "clear", "apply", "has_forecast", "resolve_joint_map", "describe_joint_map", "load_forecaster",
+           "clear", "apply", "sharing_the_action", "has_forecast", "resolve_joint_map", "describe_joint_map", "load_forecaster",
            "checkpoint_info", "AUTO"]
 
 
