@@ -33,8 +33,8 @@ from .write.contacts import preview_joint_index, show_contacts
 from .write.keys import key_forecast
 
 __all__ = ["ForecastSettings", "ForecastResult", "ForecastError", "forecast", "key_prediction",
-           "clear", "apply", "sharing_the_action", "has_forecast", "resolve_joint_map", "describe_joint_map", "load_forecaster",
-           "checkpoint_info", "AUTO"]
+           "clear", "clear_orphaned", "has_orphaned", "apply", "sharing_the_action", "has_forecast",
+           "resolve_joint_map", "describe_joint_map", "load_forecaster", "checkpoint_info", "AUTO"]
 
 
 @dataclass
@@ -179,6 +179,17 @@ def clear(context, armature) -> None:
     obj = armature_object(armature)
     if not ownership.remove_forecast(obj):
         raise ForecastError(f"Armature {obj.name!r} shows no forecast: there is nothing to clear")
+
+
+def clear_orphaned(context) -> int:
+    """Remove what forecasts of deleted rigs left behind (actions, empties, previews, collections);
+    returns how many data-blocks were removed."""
+    return ownership.clear_orphaned_forecasts()
+
+
+def has_orphaned(context) -> bool:
+    """Whether a deleted rig's forecast left anything behind (`clear_orphaned` removes it)."""
+    return ownership.has_orphans()
 
 
 def apply(context, armature, key_step: int = 1) -> int:

@@ -251,14 +251,54 @@ def remove_forecast(obj) -> bool:
     return True
 
 
-def orphan_forecast_actions() -> list:
-    """Forecast actions whose armature no longer records them (e.g. the armature was deleted)."""
+def orphaned_rigs() -> list:
+    """Rigs that record a forecast but are in no scene: deleted while their forecast was shown (the
+    record's pointers keep them, and everything the forecast made, from ever being purged)."""
+    return [o for o in bpy.data.objects if RECORD in o.keys() and not o.users_scene]
+
+
+def orphaned_ids() -> list:
+    """What a forecast made that no rig in a scene owns any more: the forecasts of `orphaned_rigs`, and
+    forecast actions and parts whose rig is gone or no longer records them."""
     out = []
-    for action in bpy.data.actions:
-        if not is_forecast_action(action):
-            continue
-        owner = action.get(OWNER)
-        rec = record_of(owner) if owner is not None else None
-        if rec is None or rec.forecast_action != action:
-            out.append(action)
+    for collection in (bpy.data.actions, bpy.data.objects, bpy.data.meshes, bpy.data.collections,
+                       bpy.data.node_groups, bpy.data.materials):
+        for id_data in collection:
+            tag = OWNER if is_forecast_action(id_data) else PART if is_forecast_part(id_data) else None
+            if tag is None:
+                continue
+            owner = id_data.get(tag)
+            rec = record_of(owner) if owner is not None else None
+            if rec is None or not owner.users_scene:
+                out.append(id_data)
+            elif tag == OWNER and rec.forecast_action != id_data:
+                out.append(id_data)
+            elif tag == PART and id_data not in rec.parts:
+                out.append(id_data)
     return out
+
+
+def has_orphans() -> bool:
+    """Cheap enough for a panel: a rig in no scene with a record, or a forecast action without its rig."""
+    for action in bpy.data.actions:
+        if is_forecast_action(action):
+            owner = action.get(OWNER)
+            if owner is None or not owner.users_scene:
+                return True
+    return bool(orphaned_rigs())
+
+
+def clear_orphaned_forecasts() -> int:
+    """Remove the forecasts of deleted rigs (as Clear would: the user's action and its fake-user flag
+    back, everything the forecast made removed), then any other orphaned forecast data (`orphaned_ids`),
+    so that the rigs themselves go with the next purge or save. Returns how many IDs were removed."""
+    before = sum(len(c) for c in (bpy.data.actions, bpy.data.objects, bpy.data.meshes, bpy.data.collections,
+                                  bpy.data.node_groups, bpy.data.materials))
+    for obj in orphaned_rigs():
+        remove_forecast(obj)
+    stray = orphaned_ids()
+    if stray:
+        bpy.data.batch_remove(stray)
+    after = sum(len(c) for c in (bpy.data.actions, bpy.data.objects, bpy.data.meshes, bpy.data.collections,
+                                 bpy.data.node_groups, bpy.data.materials))
+    return before - after

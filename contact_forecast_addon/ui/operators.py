@@ -142,6 +142,22 @@ class CONTACT_FORECAST_OT_clear(bpy.types.Operator):
         return {'FINISHED'}
 
 
+class CONTACT_FORECAST_OT_clear_orphaned(bpy.types.Operator):
+    """Remove what the forecasts of deleted armatures left behind: actions, contact empties, previews"""
+    bl_idname = "contact_forecast.clear_orphaned"
+    bl_label = "Clear Orphaned Forecasts"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    def execute(self, context):
+        try:
+            count = api.clear_orphaned(context)
+        except Exception:
+            return _unexpected(self, context, "Clear Orphaned Forecasts")
+        self.report({'INFO'}, f"Removed {count} data-blocks left by forecasts of deleted armatures"
+                    if count else "No orphaned forecasts")
+        return {'FINISHED'}
+
+
 class CONTACT_FORECAST_OT_apply(bpy.types.Operator):
     """Write the forecast into the armature's own action (a key every few frames), then clear it"""
     bl_idname = "contact_forecast.apply"

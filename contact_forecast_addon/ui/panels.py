@@ -61,6 +61,8 @@ class VIEW3D_PT_contact_forecast(bpy.types.Panel):
         row = layout.row(align=True)
         row.operator("contact_forecast.apply")
         row.prop(panel, "key_step")
+        if api.has_orphaned(context):
+            layout.operator("contact_forecast.clear_orphaned", icon='TRASH')
 
         if panel.last_summary:
             box = layout.box()

@@ -148,3 +148,29 @@ def test_two_rigs_sharing_an_action_get_its_fake_user_back_as_it_was(blender, wa
         assert bpy.ops.contact_forecast.clear(armature=order[1].name) == {'FINISHED'}
         assert not user.use_fake_user
         assert walk.animation_data.action == user and other.animation_data.action == user
+
+
+def test_a_deleted_rigs_forecast_is_cleared_as_orphaned_and_the_rig_can_be_purged(blender, walk, tmp_path):
+    """Before: deleting the rig with its forecast shown left everything after a recursive purge (6 actions,
+    7 objects with the rig, 2 meshes, a node group, 10 materials, a collection), kept by the records'
+    pointers, and nothing could remove it."""
+    bpy = blender.bpy
+    counts = data_counts(bpy)
+    assert not blender.api.has_orphaned(bpy.context)
+    assert bpy.ops.contact_forecast.forecast(armature=walk.name, frames=30) == {'FINISHED'}
+    for obj in bpy.context.selected_objects:
+        obj.select_set(False)
+    walk.select_set(True)
+    bpy.context.view_layer.objects.active = walk
+    bpy.ops.object.delete()
+    assert blender.api.has_orphaned(bpy.context)
+    path = tmp_path / "deleted.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.open_mainfile(filepath=str(path))                   # a file saved that way
+    assert blender.api.has_orphaned(bpy.context)
+    assert bpy.ops.contact_forecast.clear_orphaned() == {'FINISHED'}
+    assert not blender.api.has_orphaned(bpy.context)
+    bpy.ops.outliner.orphans_purge(do_recursive=True)
+    after = data_counts(bpy)
+    # Everything is gone but the floor: the rig, its armature and its action went with the purge.
+    assert after == dict(counts, actions=0, objects=counts["objects"] - 1, armatures=0)
