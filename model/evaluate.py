@@ -239,6 +239,9 @@ def main(argv=None) -> None:
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--motion", action="append", default=[], metavar="MOTION[:CONTACT]",
+                    help="also score this motion checkpoint (with this stage-1 checkpoint when it uses contacts), "
+                         "named by its folder; repeat it for several")
     ap.add_argument("--network-lengths", action="store_true", help="also score the model with the network's "
                     "own bone lengths (not the past's)")
     a = ap.parse_args(argv)
@@ -247,6 +250,10 @@ def main(argv=None) -> None:
     if a.threads:
         torch.set_num_threads(a.threads)
     model, methods = methods_of(Path(a.weights), a.seed, a.network_lengths)
+    for spec in a.motion:
+        motion, _, contact = spec.partition(":")
+        extra = Forecaster.from_files(contact or None, motion, device="cpu", seed=a.seed)
+        methods[Path(motion).parent.name or Path(motion).stem] = lambda p, s, g, f=extra: f.forecast_batch(p, s)
     sets = {}
     for spec in a.data:
         folder, _, rest = spec.partition(":")
