@@ -27,8 +27,7 @@ from .read.armature import armature_object, collection_named
 from .read.joint_map import describe_joint_map, resolve_joint_map
 from .read.shot import prepare_shot, read_shot_past
 from .settings import AUTO, ForecastSettings
-from .write.apply import apply_forecast
-from .write.apply import sharing_the_action as _sharing
+from .write.apply import apply_forecast, objects_sharing_action
 from .write.contacts import preview_joint_index, show_contacts
 from .write.keys import key_forecast
 
@@ -201,4 +200,4 @@ def apply(context, armature, key_step: int = 1) -> int:
 
 def sharing_the_action(context, armature) -> list[str]:
     """The names of the other objects animated by the armature's own action: Apply changes them too."""
-    return _sharing(armature)
+    return objects_sharing_action(armature)

@@ -8,7 +8,7 @@ from ..errors import ForecastError
 from ..read.armature import armature_object
 
 
-def sharing_the_action(armature) -> list[str]:
+def objects_sharing_action(armature) -> list[str]:
     """The other objects that the forecast's Apply moves too: those animated by the same user action."""
     import bpy
 

@@ -77,6 +77,7 @@ def test_zero_head_returns_the_idct_of_the_padded_past_dct():
 
 
 def test_gradients_reach_every_parameter():
+    torch.manual_seed(0)          # from a fixed start: not whatever the tests before it left in the generator
     net = ContactNet(ContactNetConfig.lite())
     pose, points, past, maps = inputs(2, 128)
     contact_loss(net(pose, points, past), maps).backward()
