@@ -97,7 +97,8 @@ def test_installed_addon_is_enabled_with_its_classes_registered(blender):
     assert registered_classes(blender) == {
         "ContactForecastPreferences": True, "ContactForecastSceneSettings": True,
         "CONTACT_FORECAST_OT_check_environment": True, "CONTACT_FORECAST_OT_forecast": True,
-        "CONTACT_FORECAST_OT_clear": True, "CONTACT_FORECAST_OT_apply": True,
+        "CONTACT_FORECAST_OT_clear": True, "CONTACT_FORECAST_OT_clear_orphaned": True,
+        "CONTACT_FORECAST_OT_apply": True,
         "CONTACT_FORECAST_OT_export_joint_map": True, "CONTACT_FORECAST_OT_install_torch": True,
         "VIEW3D_PT_contact_forecast": True}
     assert bpy.types.VIEW3D_PT_contact_forecast.bl_category == "Forecast"
