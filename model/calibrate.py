@@ -2,7 +2,7 @@
 
 A network trained on some people forecasts another person's pose with more confidence than it has
 earned: moving each forecast pose only part of the way from the last observed pose to the network's
-(`forecaster.with_pose_gain`) lowers the pose error on people it has not seen. This scores every gain
+(`forecaster.finish_forecast`) lowers the pose error on people it has not seen. This scores every gain
 of a grid on the validation windows (one forecast per window, each gain applied to it after), keeps
 the one with the lowest mean pose error and writes it, with the table, into the checkpoint's metadata.
 
@@ -18,9 +18,8 @@ import numpy as np
 import torch
 
 from .checkpoint import read_checkpoint, save_checkpoint
-from .forecaster import Forecaster, with_pose_gain
+from .forecaster import Forecaster, finish_forecast
 from .metrics import pose_error
-from .skeleton import bone_lengths, with_bone_lengths
 
 GAINS = tuple(np.round(np.arange(0.2, 1.01, 0.1), 2))
 
@@ -37,9 +36,8 @@ def pose_gain_errors(model: Forecaster, windows, gains=GAINS, batch_size: int = 
         joints = torch.stack([it["joints"] for it in items]).numpy()
         points = torch.stack([it["points"] for it in items]).numpy()
         raw = model.forecast_batch(joints[:, :p], points).joints
-        lengths = np.median(bone_lengths(joints[:, :p], sk), axis=1)[:, None]
         for g, gain in enumerate(gains):
-            out = with_bone_lengths(with_pose_gain(raw, joints[:, p - 1], gain, sk.root), lengths, sk)
+            out = finish_forecast(raw, joints[:, :p], sk, gain)
             total[g] += pose_error(out, joints[:, p:], sk.root).mean(1).sum()
         count += len(items)
     return {float(g): float(t / max(count, 1)) for g, t in zip(gains, total)}

@@ -51,6 +51,18 @@ def with_pose_gain(joints: np.ndarray, last: np.ndarray, gain: float, root: int)
     return (joints[:, :, root:root + 1] + held[:, None] + gain * (local - held[:, None])).astype(joints.dtype)
 
 
+def finish_forecast(joints: np.ndarray, past_joints: np.ndarray, skeleton: Skeleton, gain: float = 1.0,
+                    keep_lengths: bool = True) -> np.ndarray:
+    """The network's joints [B, T, J, 3] as the forecaster gives them: the pose gain from the last of
+    past_joints [B, P, J, 3] (`with_pose_gain`), then the past's median bone lengths."""
+    if gain != 1.0:
+        joints = with_pose_gain(joints, past_joints[:, -1], gain, skeleton.root)
+    if keep_lengths:
+        lengths = np.median(bone_lengths(past_joints, skeleton), axis=1)          # [B, J-1]
+        joints = with_bone_lengths(joints, lengths[:, None], skeleton).astype(np.float32)
+    return joints
+
+
 def pick_device(device: str = "auto") -> torch.device:
     """'auto' takes CUDA, then Apple MPS, then the CPU."""
     if device == "auto":
@@ -202,11 +214,7 @@ class Forecaster:
         cont_world = cont.clone()
         cont_world[..., :3] += torch.from_numpy(origin).to(dev)[:, None, None] * cont[..., 3:]
         joints = joints.cpu().numpy() + origin[:, None, None]
-        if self.pose_gain != 1.0:
-            joints = with_pose_gain(joints, past_joints[:, -1], self.pose_gain, sk.root)
-        if self.keep_lengths:
-            lengths = np.median(bone_lengths(past_joints, sk), axis=1)          # [B, J-1]
-            joints = with_bone_lengths(joints, lengths[:, None], sk).astype(np.float32)
+        joints = finish_forecast(joints, past_joints, sk, self.pose_gain, self.keep_lengths)
         return Forecast(
             joints=joints,
             contact_maps=maps.float().cpu().numpy(),

@@ -257,12 +257,17 @@ def orphaned_rigs() -> list:
     return [o for o in bpy.data.objects if RECORD in o.keys() and not o.users_scene]
 
 
+def _made_kinds() -> tuple:
+    """The kinds of data-block a forecast makes."""
+    return (bpy.data.actions, bpy.data.objects, bpy.data.meshes, bpy.data.collections, bpy.data.node_groups,
+            bpy.data.materials)
+
+
 def orphaned_ids() -> list:
     """What a forecast made that no rig in a scene owns any more: the forecasts of `orphaned_rigs`, and
     forecast actions and parts whose rig is gone or no longer records them."""
     out = []
-    for collection in (bpy.data.actions, bpy.data.objects, bpy.data.meshes, bpy.data.collections,
-                       bpy.data.node_groups, bpy.data.materials):
+    for collection in _made_kinds():
         for id_data in collection:
             tag = OWNER if is_forecast_action(id_data) else PART if is_forecast_part(id_data) else None
             if tag is None:
@@ -292,13 +297,10 @@ def clear_orphaned_forecasts() -> int:
     """Remove the forecasts of deleted rigs (as Clear would: the user's action and its fake-user flag
     back, everything the forecast made removed), then any other orphaned forecast data (`orphaned_ids`),
     so that the rigs themselves go with the next purge or save. Returns how many IDs were removed."""
-    before = sum(len(c) for c in (bpy.data.actions, bpy.data.objects, bpy.data.meshes, bpy.data.collections,
-                                  bpy.data.node_groups, bpy.data.materials))
+    before = sum(len(c) for c in _made_kinds())
     for obj in orphaned_rigs():
         remove_forecast(obj)
     stray = orphaned_ids()
     if stray:
         bpy.data.batch_remove(stray)
-    after = sum(len(c) for c in (bpy.data.actions, bpy.data.objects, bpy.data.meshes, bpy.data.collections,
-                                 bpy.data.node_groups, bpy.data.materials))
-    return before - after
+    return before - sum(len(c) for c in _made_kinds())

@@ -170,8 +170,9 @@ class CONTACT_FORECAST_OT_apply(bpy.types.Operator):
     def execute(self, context):
         step = self.key_step if self.properties.is_property_set("key_step") else settings_of(context).key_step
         try:
-            shared = api.sharing_the_action(context, _target_armature(self, context))
-            count = api.apply(context, _target_armature(self, context), step)
+            armature = _target_armature(self, context)
+            shared = api.sharing_the_action(context, armature)
+            count = api.apply(context, armature, step)
         except ForecastError as e:
             self.report({'ERROR'}, str(e))
             return {'CANCELLED'}

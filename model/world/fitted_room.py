@@ -17,7 +17,7 @@ interior is [0, W] x [0, D] (the generator's convention), shifted back at the en
 from __future__ import annotations
 
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -208,8 +208,6 @@ def fitted_pieces(seq: MotionSequence, k: int, seed: int = 0,
                           min(min_frames, seq.frames))
     if runs == [(0, seq.frames)]:
         return [whole], fit
-    return [MotionSequence(joints=seq.joints[a:b], scene_points=fit.points, skeleton=seq.skeleton, fps=seq.fps,
-                           scene_id=seq.scene_id, name=f"{whole.name}p{j}", contact_joint_point=fit.contact[a:b],
-                           behaviour=None if seq.behaviour is None else seq.behaviour[a:b],
-                           behaviour_names=seq.behaviour_names, solid_boxes=whole.solid_boxes,
-                           solid_kinds=whole.solid_kinds) for j, (a, b) in enumerate(runs)], fit
+    return [replace(whole, joints=seq.joints[a:b], name=f"{whole.name}p{j}", contact_joint_point=fit.contact[a:b],
+                    behaviour=None if seq.behaviour is None else seq.behaviour[a:b])
+            for j, (a, b) in enumerate(runs)], fit
