@@ -88,23 +88,30 @@ FITTED ?= data/cmu_fitted
 MIX := --data $(DATA) --data $(FITTED) --share 0.5,0.5 --speed-copies 0.85,1.15
 TRAIN := $(PY) -m model.train --config lite --num-points 2048 --resume --no-progress $(MIX)
 STAGE1 := --stage contact --facing --batch-size 8 --stride 10 --epochs 1 --epoch-windows 9600 --threads 2
-STAGE2 := --stage motion --batch-size 64 --stride 20 --epochs 15 --threads 1 --motion-distance l2
+STAGE2 := --stage motion --batch-size 64 --stride 20 --epochs 10 --threads 1 --motion-distance l2
 CALIBRATE := $(PY) -m model.calibrate --data $(REAL):val:10 --threads 2
 train: $(STAMP) $(FITTED)/index.json $(REAL)/index.json
 	@test -f $(DATA)/index.json || $(PY) -m model.data.synthetic --out $(DATA) --sequences 300 --seed 0
-	$(TRAIN) --out $(RUN) $(STAGE1)
-	$(TRAIN) --out $(RUN)/peak $(STAGE1) --max-steps 300 --init $(RUN)/contact.safetensors \
-	  --peak-weight 0.01 --peak-at true --lr 2e-4
+	@mkdir -p $(RUN); date -u +"== make train started %FT%TZ" | tee $(RUN)/wall.txt
+	t=$$(date +%s); $(TRAIN) --out $(RUN) $(STAGE1) && \
+	  echo "== stage 1 (contact): $$(( $$(date +%s) - t )) s" | tee -a $(RUN)/wall.txt
+	t=$$(date +%s); $(TRAIN) --out $(RUN)/peak $(STAGE1) --max-steps 300 --init $(RUN)/contact.safetensors \
+	  --peak-weight 0.01 --peak-at true --lr 2e-4 && \
+	  echo "== stage 1, peak term: $$(( $$(date +%s) - t )) s" | tee -a $(RUN)/wall.txt
+	t=$$(date +%s); export PYTHONUNBUFFERED=1; \
 	$(TRAIN) --out $(RUN) $(STAGE2) --contacts mix --mix-fraction 0.8 --contact-weights $(RUN)/peak/contact.safetensors \
 	  > $(RUN)/motion.out 2>&1 & \
 	$(TRAIN) --out $(RUN) $(STAGE2) --no-contact > $(RUN)/motion_nocontact.out 2>&1; \
-	s=$$?; wait $$! || s=1; cat $(RUN)/motion.out $(RUN)/motion_nocontact.out; exit $$s
-	$(CALIBRATE) --motion $(RUN)/motion.safetensors --contact $(RUN)/peak/contact.safetensors
-	$(CALIBRATE) --motion $(RUN)/motion_nocontact.safetensors
+	s=$$?; wait $$! || s=1; cat $(RUN)/motion.out $(RUN)/motion_nocontact.out; \
+	echo "== stage 2 (motion and w/o-contact side by side): $$(( $$(date +%s) - t )) s" | tee -a $(RUN)/wall.txt; exit $$s
+	t=$$(date +%s); $(CALIBRATE) --motion $(RUN)/motion.safetensors --contact $(RUN)/peak/contact.safetensors && \
+	$(CALIBRATE) --motion $(RUN)/motion_nocontact.safetensors && \
+	  echo "== pose gains (model/calibrate.py): $$(( $$(date +%s) - t )) s" | tee -a $(RUN)/wall.txt
 	mkdir -p model/weights
 	cp $(RUN)/peak/contact.safetensors model/weights/contact_lite.safetensors
 	cp $(RUN)/motion.safetensors model/weights/motion_lite.safetensors
 	cp $(RUN)/motion_nocontact.safetensors model/weights/motion_nocontact_lite.safetensors
+	@date -u +"== make train finished %FT%TZ" | tee -a $(RUN)/wall.txt
 
 # The real CMU clips (outside the repository: CMU=<folder with INDEX.md>) as sequence files of the
 # committed split (model/data/splits/cmu.json, every file checked against its SHA-256).
