@@ -73,7 +73,7 @@ batch: $(STAMP)
 # training clips in scenes fitted around them, each filling half of every epoch (the fitted clips are
 # four scenes of the same 26 minutes, 58 % of it one salsa couple; the synthetic world alone teaches its
 # own walk), with body changes (mirror, scale, proportions) and locomotion at 0.85x and 1.15x speed.
-# Stage 1 (eq. 7) in the facing frame, then 300 steps more with the peak term at the true contact
+# Stage 1 (eq. 7) in the facing frame, then 150 steps more with the peak term at the true contact
 # point; stage 2 (its loss on the distance itself) on a mix of 80 % stage-1 and 20 % true contact
 # points (its items found once, runs/lite/motion_windows.pt) and its w/o-contact ablation with the
 # identical recipe, side by side, one thread each; then each one's pose gain chosen on the CMU
@@ -87,15 +87,15 @@ RUN ?= runs/lite
 FITTED ?= data/cmu_fitted
 MIX := --data $(DATA) --data $(FITTED) --share 0.5,0.5 --speed-copies 0.85,1.15
 TRAIN := $(PY) -m model.train --config lite --num-points 2048 --resume --no-progress $(MIX)
-STAGE1 := --stage contact --facing --batch-size 8 --stride 10 --epochs 1 --epoch-windows 9600 --threads 2
-STAGE2 := --stage motion --batch-size 64 --stride 20 --epochs 10 --threads 1 --motion-distance l2
+STAGE1 := --stage contact --facing --batch-size 8 --stride 10 --epochs 1 --epoch-windows 4800 --threads 2
+STAGE2 := --stage motion --batch-size 64 --stride 20 --epochs 6 --threads 1 --motion-distance l2
 CALIBRATE := $(PY) -m model.calibrate --data $(REAL):val:10 --threads 2
 train: $(STAMP) $(FITTED)/index.json $(REAL)/index.json
 	@test -f $(DATA)/index.json || $(PY) -m model.data.synthetic --out $(DATA) --sequences 300 --seed 0
 	@mkdir -p $(RUN); date -u +"== make train started %FT%TZ" | tee $(RUN)/wall.txt
 	t=$$(date +%s); $(TRAIN) --out $(RUN) $(STAGE1) && \
 	  echo "== stage 1 (contact): $$(( $$(date +%s) - t )) s" | tee -a $(RUN)/wall.txt
-	t=$$(date +%s); $(TRAIN) --out $(RUN)/peak $(STAGE1) --max-steps 300 --init $(RUN)/contact.safetensors \
+	t=$$(date +%s); $(TRAIN) --out $(RUN)/peak $(STAGE1) --max-steps 150 --init $(RUN)/contact.safetensors \
 	  --peak-weight 0.01 --peak-at true --lr 2e-4 && \
 	  echo "== stage 1, peak term: $$(( $$(date +%s) - t )) s" | tee -a $(RUN)/wall.txt
 	t=$$(date +%s); export PYTHONUNBUFFERED=1; \
