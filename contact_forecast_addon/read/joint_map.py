@@ -1,5 +1,5 @@
 """Which joint map a rig object gets: detected from its bone names, a preset, or a JSON file, bound to
-its bones and checked on its rest pose (the numpy side is rig/joint_maps.py)."""
+its bones and checked on its current pose (the numpy side is rig/joint_maps.py and rig/bone_names.py)."""
 from __future__ import annotations
 
 import os
@@ -7,13 +7,14 @@ import os
 from ..errors import ForecastError
 from ..rig import joint_maps
 from ..settings import AUTO
-from .past import rig_arrays
+from .past import matrices, rig_arrays
 
 _MAP_DESCRIPTIONS: dict = {}
 
 
 def resolve_joint_map(obj, choice: str = AUTO, rig=None) -> joint_maps.ResolvedJointMap:
-    """The joint map of `obj` for a choice ("AUTO", a preset id or a JSON path), checked on its rest pose."""
+    """The joint map of `obj` for a choice ("AUTO", a preset id or a JSON path), checked on its current pose
+    (any pose: a rest with every bone along one axis is fine)."""
     rig = rig if rig is not None else rig_arrays(obj)
     name = repr(obj.name)
     if not choice or choice == AUTO:
@@ -32,7 +33,8 @@ def resolve_joint_map(obj, choice: str = AUTO, rig=None) -> joint_maps.ResolvedJ
     else:
         spec = joint_maps.preset(choice)
     resolved = joint_maps.bind_joint_map(spec, rig, f"armature {name}")
-    resolved.warnings.extend(joint_maps.validate_rest_pose(resolved, rig, f"armature {name}"))
+    posed = matrices(obj.pose.bones, "matrix", len(rig.names))[:, :3, 3]
+    resolved.warnings.extend(joint_maps.validate_pose(resolved, resolved.joints_from_heads(posed), f"armature {name}"))
     return resolved
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..errors import ForecastError
 from ..rig import joint_maps
 from ..rig.arrays import RigArrays
@@ -60,6 +62,8 @@ def read_shot_past(context, prep: Shot, past: int, model_fps: float) -> past_rea
     window = past_reading.read_past(context, prep.obj, prep.jmap, prep.frame, past, model_fps, prep.count,
                                 check_bones=prep.plan.keyed)
     prep.timings["read_past"] = time.perf_counter() - t0
+    mirrored = np.linalg.det(window.state.matrix_world[:3, :3]) < 0
+    joint_maps.validate_pose(prep.jmap, window.joints, f"armature {prep.obj.name!r} over the past frames", mirrored)
     if window.padded >= past - 1:
         raise ForecastError(
             f"Frame {prep.frame} is at the start of the scene (frame {context.scene.frame_start}), so there is "

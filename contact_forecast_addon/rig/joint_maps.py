@@ -20,6 +20,7 @@ import numpy as np
 
 from ...model.skeleton import SMPLX22, Skeleton
 from ..errors import ForecastError
+from . import bone_names
 from .arrays import RigArrays
 
 PRESET_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "presets")
@@ -143,9 +144,16 @@ def match_bones(spec: JointMapSpec, rig: RigArrays) -> dict[str, int]:
 
 
 def detect_joint_map(rig: RigArrays) -> tuple[JointMapSpec, dict[str, int]]:
-    """The preset whose bone names the rig matches best (most joints; ties by preset priority)."""
+    """The preset whose bone names the rig matches best (most joints; ties by preset priority), or the
+    map read from what the names mean (bone_names.py) where no preset names all 22 and it finds every
+    joint that cannot be interpolated."""
     scored = [(len(match_bones(s, rig)), -s.priority, s) for s in presets()]
     count, _, best = max(scored, key=lambda t: (t[0], t[1]))
+    if count < SMPLX22.num_joints:
+        family, joints = bone_names.detect_by_meaning(rig)
+        if bone_names.covers(joints):
+            best = JointMapSpec(id="by_meaning", name=family, joints=joints, priority=1000,
+                                description="found from what the bone names mean")
     return best, match_bones(best, rig)
 
 
@@ -263,55 +271,57 @@ def chain_target_weights(m: ResolvedJointMap) -> np.ndarray:
     return out
 
 
-# -- rest-pose validation -------------------------------------------------------------------------------
+# -- pose validation ------------------------------------------------------------------------------------
 
-def validate_rest_pose(m: ResolvedJointMap, rig: RigArrays, rig_name: str = "the armature") -> list[str]:
-    """Check the mapped joints on the rest pose; raises ForecastError for a map that cannot be right
-    (left and right swapped, spine out of order, joints on top of each other). Returns warnings."""
+def validate_pose(m: ResolvedJointMap, joints: np.ndarray, rig_name: str = "the armature",
+                  mirrored: bool = False) -> list[str]:
+    """Check the mapped joints [F, J, 3] (or [J, 3]) of any poses — the evaluated past, the current pose —
+    by what holds in every pose: no bone of zero length, the spine in order from pelvis to head along
+    the pelvis → neck axis, the left hip and shoulder on the character's left (from where the feet
+    point; `mirrored`: the joints are of a mirrored object). Not by the rest pose, which capture rigs
+    often store with every bone along one axis. Raises ForecastError for a map that cannot be right;
+    returns warnings."""
     sk = SMPLX22
-    x = m.joints_from_heads(rig.heads)                     # [J, 3] armature space, rest
+    x = np.asarray(joints, np.float64).reshape(-1, sk.num_joints, 3)
     j = sk.index
 
     def bone(name):
         return repr(m.bones[name]) if name in m.bones else f"(interpolated {name})"
 
-    up = x[j("neck")] - x[j("pelvis")]
-    height = np.linalg.norm(up)
-    if height <= 0:
-        raise ForecastError(f"{rig_name}: pelvis and neck are at the same point in the rest pose")
-    up /= height
+    up = x[:, j("neck")] - x[:, j("pelvis")]
+    height = np.linalg.norm(up, axis=-1)
+    if np.median(height) <= 0:
+        raise ForecastError(f"{rig_name}: pelvis and neck are at the same point")
+    up = up / np.maximum(height, 1e-12)[:, None]
     problems = []
-    for p, c in sk.bones:
-        if np.linalg.norm(x[c] - x[p]) < 1e-4 * height:
+    parents, children = [p for p, _ in sk.bones], [c for _, c in sk.bones]
+    lengths = np.median(np.linalg.norm(x[:, children] - x[:, parents], axis=-1), axis=0)
+    for (p, c), length in zip(sk.bones, lengths):
+        if length < 1e-4 * np.median(height):
             problems.append(f"{sk.joints[c]} {bone(sk.joints[c])} sits on {sk.joints[p]} {bone(sk.joints[p])}")
     order = ("pelvis", "spine1", "spine2", "spine3", "neck", "head")
-    h = {name: float(x[j(name)] @ up) for name in order}
+    h = {name: np.einsum("fc,fc->f", x[:, j(name)], up) for name in order}
     for a, b in zip(order, order[1:]):
-        if not h[a] < h[b]:
+        if np.mean(h[a] < h[b]) < 0.5:
             problems.append(f"{b} {bone(b)} is not above {a} {bone(a)}")
-    for side in ("left", "right"):
-        for a, b in (("hip", "knee"), ("knee", "ankle")):
-            if not x[j(f"{side}_{b}")] @ up < x[j(f"{side}_{a}")] @ up:
-                problems.append(f"{side}_{b} {bone(f'{side}_{b}')} is not below {side}_{a} {bone(f'{side}_{a}')}")
-    # The character's left, from up and the direction the feet point.
-    toes = (x[j("left_foot")] - x[j("left_ankle")]) + (x[j("right_foot")] - x[j("right_ankle")])
-    forward = toes - (toes @ up) * up
-    if np.linalg.norm(forward) > 1e-6 * height:
-        left = np.cross(up, forward / np.linalg.norm(forward))
-        for part in ("hip", "shoulder", "wrist"):
+    toes = (x[:, j("left_foot")] - x[:, j("left_ankle")]) + (x[:, j("right_foot")] - x[:, j("right_ankle")])
+    forward = toes - np.einsum("fc,fc->f", toes, up)[:, None] * up
+    seen = np.linalg.norm(forward, axis=-1) > 1e-3 * height
+    if seen.any():
+        left = np.cross(up[seen], forward[seen]) * (-1.0 if mirrored else 1.0)
+        for part in ("hip", "shoulder"):
             lp, rp = f"left_{part}", f"right_{part}"
-            if (x[j(lp)] - x[j(rp)]) @ left < 0:
+            if np.mean(np.einsum("fc,fc->f", x[seen, j(lp)] - x[seen, j(rp)], left) < 0) > 0.5:
                 problems.append(f"left and right look swapped: {lp} {bone(lp)} is on the character's "
                                 f"right of {rp} {bone(rp)}")
     if problems:
-        raise ForecastError(f"Joint map {m.spec.name!r} does not fit the rest pose of {rig_name}: "
+        raise ForecastError(f"Joint map {m.spec.name!r} does not fit the pose of {rig_name}: "
                             + "; ".join(problems[:4]) + ". Check the joint map")
     warnings = []
-    lengths = dict(zip(((sk.joints[p], sk.joints[c]) for p, c in sk.bones),
-                       np.linalg.norm(x[[c for _, c in sk.bones]] - x[[p for p, _ in sk.bones]], axis=1)))
-    for (p, c), length in lengths.items():
+    by_bone = {(sk.joints[p], sk.joints[c]): length for (p, c), length in zip(sk.bones, lengths)}
+    for (p, c), length in by_bone.items():
         if c.startswith("left_"):
-            other = lengths[(p.replace("left_", "right_"), c.replace("left_", "right_"))]
+            other = by_bone[(p.replace("left_", "right_"), c.replace("left_", "right_"))]
             if abs(length - other) > 0.3 * max(length, other):
                 warnings.append(f"the left and right {c[5:]} bones differ in length by more than 30 % "
                                 f"({length:.3g} and {other:.3g})")

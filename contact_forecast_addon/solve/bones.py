@@ -118,14 +118,19 @@ def build_drive_plan(jmap: ResolvedJointMap, rig: RigArrays, rig_name: str = "th
     hip_axis = ("left_hip", "right_hip")
     shoulder_axis = ("left_shoulder", "right_shoulder")
     driven = []
-    # The spine: each chain bone points at the next chain bone's head.
+    # The spine: each chain bone points at the next chain bone's head that does not start on it (capture
+    # skeletons start the lower back on the pelvis, the neck on the chest's end); one with none follows.
+    fractions = jmap.chain_fractions
     for c, b in enumerate(chain[:-1]):
-        g = float(jmap.chain_fractions[c])
+        ahead = [n for n, f in zip(chain[c + 1:], fractions[c + 1:]) if f - fractions[c] > 1e-6]
+        if not ahead:
+            continue
+        g = float(fractions[c])
         if c == 0:
             cue = ("axis", [(*hip_axis, 1.0)])
         else:
             cue = ("axis", [(*hip_axis, 1.0 - g), (*shoulder_axis, g)])
-        driven.append(DrivenBone(b, chain[c + 1], cue))
+        driven.append(DrivenBone(b, ahead[0], cue))
     for j, child in PRIMARY_CHILD.items():
         cue = ("bend", BEND_CUES[j]) if j in BEND_CUES else ("follow",)
         driven.append(DrivenBone(jb[j], jb[child], cue))

@@ -1,4 +1,4 @@
-"""Joint maps (no bpy): presets, detection by normalised names, rest-pose checks, JSON maps, spines."""
+"""Joint maps (no bpy): presets, detection by normalised names, pose checks, JSON maps, spines."""
 from __future__ import annotations
 
 import json
@@ -83,7 +83,7 @@ def test_mpfb_rig_maps_with_its_five_spine_bones_interpolated():
         z = pelvis_z + jm.SPINE_FRACTIONS[j] * (neck_z - pelvis_z)
         assert np.allclose(joints[forecast_rigs.JOINTS.index(j)], [0, 0, z])
     assert any("interpolated" in w for w in resolved.warnings)
-    assert jm.validate_rest_pose(resolved, rig) == []
+    assert jm.validate_pose(resolved, resolved.joints_from_heads(rig.heads)) == []
 
 
 def test_a_one_to_one_spine_is_read_from_its_bones_and_targets_them_exactly():
@@ -103,12 +103,12 @@ def test_missing_bones_are_named_with_the_bones_looked_for():
         jm.bind_joint_map(jm.preset("mixamo"), rig, "'Hero'")
 
 
-def test_left_and_right_swapped_in_the_rest_pose_is_refused():
+def test_left_and_right_swapped_in_the_pose_is_refused():
     rig = rig_named("smplx")
     rig.rest[:, 0, 3] *= -1                     # mirror: the character's left is now on its right
     resolved = jm.bind_joint_map(jm.preset("smplx"), rig)
     with pytest.raises(ForecastError, match="left and right look swapped: left_hip 'left_hip'"):
-        jm.validate_rest_pose(resolved, rig, "'Hero'")
+        jm.validate_pose(resolved, resolved.joints_from_heads(rig.heads), "'Hero'")
 
 
 def test_a_spine_out_of_order_is_refused():
@@ -117,7 +117,7 @@ def test_a_spine_out_of_order_is_refused():
     rig.heads[[s1, s3]] = rig.heads[[s3, s1]]
     resolved = jm.bind_joint_map(jm.preset("smplx"), rig)
     with pytest.raises(ForecastError, match="spine2 'spine2' is not above spine1 'spine1'"):
-        jm.validate_rest_pose(resolved, rig)
+        jm.validate_pose(resolved, resolved.joints_from_heads(rig.heads))
 
 
 def test_a_bone_mapped_twice_is_refused():
