@@ -88,7 +88,7 @@ FITTED ?= data/cmu_fitted
 MIX := --data $(DATA) --data $(FITTED) --share 0.5,0.5 --speed-copies 0.85,1.15
 TRAIN := $(PY) -m model.train --config lite --num-points 2048 --resume --no-progress $(MIX)
 STAGE1 := --stage contact --facing --batch-size 8 --stride 10 --epochs 1 --epoch-windows 4800 --threads 2
-STAGE2 := --stage motion --batch-size 64 --stride 20 --epochs 6 --threads 1 --motion-distance l2
+STAGE2 := --stage motion --batch-size 64 --stride 30 --epochs 9 --threads 1 --motion-distance l2
 CALIBRATE := $(PY) -m model.calibrate --data $(REAL):val:10 --threads 2
 train: $(STAMP) $(FITTED)/index.json $(REAL)/index.json
 	@test -f $(DATA)/index.json || $(PY) -m model.data.synthetic --out $(DATA) --sequences 300 --seed 0
@@ -124,16 +124,20 @@ $(FITTED)/index.json: model/data/splits/cmu.json | $(STAMP)
 	@test -f $(CMU)/INDEX.md || { echo "no CMU clips at $(CMU): give their folder as CMU=..."; exit 2; }
 	$(PY) -m model.data.cmu convert --root $(CMU) --out $(FITTED) --fitted 4
 
-# The paper's tables for the shipped weights on the synthetic test split and, where the CMU clips are
-# at $(CMU), on the real validation and test splits (windows every 10 frames there); then the world
-# statistics, real against synthetic. Writes results/ (Markdown, JSON, PNG).
+# The paper's tables and the acceptance criteria for the shipped weights on the synthetic test split
+# (windows every 30 frames), beside it the previous world's ($(DATA_BEFORE), where that folder is there)
+# and, where the CMU clips are at $(CMU), on the real validation and test splits (every 10 frames);
+# then the world statistics, real against synthetic. Writes results/ (Markdown, JSON, PNG).
+DATA_BEFORE ?= data/synthetic_v1
 evaluate: $(STAMP)
 	@test -f $(DATA)/index.json || $(PY) -m model.data.synthetic --out $(DATA) --sequences 300 --seed 0
 	@if [ -f $(CMU)/INDEX.md ]; then \
 	  $(MAKE) --no-print-directory real-data || exit 1; \
 	  real="--data $(REAL):val,test:10"; stats="--data $(REAL) --data $(REAL):walk"; \
 	else echo "no CMU clips at $(CMU) (CMU=...): the synthetic set only"; fi; \
-	$(PY) -m model.evaluate --data $(DATA) $$real --weights model/weights --out results --no-progress && \
+	if [ -f $(DATA_BEFORE)/index.json ]; then before="--data $(DATA_BEFORE):test:30"; fi; \
+	$(PY) -m model.evaluate --data $(DATA):test:30 $$before $$real --weights model/weights --out results \
+	  --no-progress && \
 	$(PY) -m model.world_stats $$stats --data $(DATA) --split train --out results
 
 clean:

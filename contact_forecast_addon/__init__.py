@@ -29,6 +29,7 @@ def register():
     import bpy
 
     from . import api
+    from .blender_data import rig_removal
     from .environment import torch_install
     from .environment import torch_status as status
     from .ui.classes import CLASSES
@@ -39,6 +40,7 @@ def register():
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     bpy.types.Scene.contact_forecast = bpy.props.PointerProperty(type=ContactForecastSceneSettings)
+    rig_removal.add_handler()
     if sys.modules.get(API_MODULE) in (None, api):
         sys.modules[API_MODULE] = api
 
@@ -47,11 +49,13 @@ def unregister():
     import bpy
 
     from . import api
+    from .blender_data import rig_removal
     from .environment import torch_install
     from .ui.classes import CLASSES
 
     if sys.modules.get(API_MODULE) is api:
         del sys.modules[API_MODULE]
+    rig_removal.remove_handler()
     del bpy.types.Scene.contact_forecast
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)

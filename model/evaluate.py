@@ -51,32 +51,48 @@ def surface_height(points: np.ndarray, xy: np.ndarray, below: np.ndarray, radius
     return np.where(np.isfinite(z), z, np.nan)
 
 
-def plausibility(joints: np.ndarray, points: np.ndarray, skeleton, fps: float) -> dict:
-    """Stance-foot sliding and penetration of one forecast. joints [T, J, 3]; points [N, 3].
+def plausibility(joints: np.ndarray, points: np.ndarray, skeleton, fps: float, truth: np.ndarray | None = None) -> dict:
+    """Stance-foot sliding and penetration of one forecast. joints, truth [T, J, 3]; points [N, 3].
 
     A foot joint is "in stance" at a frame when it is within 3 cm of the surface beneath it at both
-    that frame and the previous one; sliding is its horizontal travel per frame (mm). Depth is how
-    far a foot joint is below the surface beneath it (mm, 0 when above).
+    that frame and the previous one; sliding is its horizontal travel per frame (mm), on the forecast's
+    own stance frames and (given the true future `truth`) on the true stance frames — where the true
+    foot also moved less than 1 cm. Depth is how far a foot joint is below the surface beneath it (mm,
+    0 when above); a frame is "deep" when any foot joint is more than 1 cm below.
     """
     feet = [skeleton.index(n) for n in FOOT_JOINTS if n in skeleton.joints]
+
+    def gaps_and_slides(x):
+        flat = x.reshape(-1, 3)
+        gap = x[..., 2] - surface_height(points, flat[:, :2], flat[:, 2]).reshape(x.shape[:2])
+        return gap, np.linalg.norm(x[1:, :, :2] - x[:-1, :, :2], axis=-1) * 1000
+
     x = joints[:, feet]                                                      # [T, F, 3]
-    flat = x.reshape(-1, 3)
-    h = surface_height(points, flat[:, :2], flat[:, 2]).reshape(x.shape[:2])
-    gap = x[..., 2] - h
+    gap, slide = gaps_and_slides(x)
     depth = np.nan_to_num(np.clip(-gap, 0, None)) * 1000
     stance = (np.abs(gap[1:]) < 0.03) & (np.abs(gap[:-1]) < 0.03)
-    slide = np.linalg.norm(x[1:, :, :2] - x[:-1, :, :2], axis=-1) * 1000
-    return {"slide_mm_per_frame": slide[stance].tolist(), "depth_mm": depth.ravel().tolist()}
+    out = {"slide_mm_per_frame": slide[stance].tolist(), "depth_mm": depth.ravel().tolist(),
+           "deep_frames": int((depth.max(axis=1) > 10).sum()), "frames": int(len(depth))}
+    if truth is not None:
+        true_gap, true_slide = gaps_and_slides(truth[:, feet])
+        true_stance = (np.abs(true_gap[1:]) < 0.03) & (np.abs(true_gap[:-1]) < 0.03) & (true_slide < 10)
+        out["true_stance_slide_mm_per_frame"] = slide[true_stance].tolist()
+    return out
 
 
-def _summarise_plausibility(rows: list[dict]) -> dict:
-    slide = np.concatenate([r["slide_mm_per_frame"] for r in rows]) if rows else np.zeros(0)
-    depth = np.concatenate([r["depth_mm"] for r in rows]) if rows else np.zeros(0)
+def summarise_plausibility(rows: list[dict]) -> dict:
+    def cat(key):
+        found = [r[key] for r in rows if key in r]
+        return np.concatenate(found) if found else np.zeros(0)
+
+    slide, depth, true_slide = cat("slide_mm_per_frame"), cat("depth_mm"), cat("true_stance_slide_mm_per_frame")
+    frames = sum(r["frames"] for r in rows)
     return {"stance_slide_mm_per_frame_mean": float(slide.mean()) if slide.size else 0.0,
             "stance_slide_mm_per_frame_p95": float(np.percentile(slide, 95)) if slide.size else 0.0,
+            "true_stance_slide_mm_per_frame_mean": float(true_slide.mean()) if true_slide.size else 0.0,
             "depth_below_surface_mm_mean": float(depth.mean()) if depth.size else 0.0,
             "depth_below_surface_mm_max": float(depth.max()) if depth.size else 0.0,
-            "frames_deeper_than_2cm_pct": float((depth > 20).mean() * 100) if depth.size else 0.0}
+            "frames_deeper_than_1cm_pct": 100.0 * sum(r["deep_frames"] for r in rows) / frames if frames else 0.0}
 
 
 def contact_quality(pred_maps, pred_points, true_maps, labels, label_xyz, eps) -> dict:
@@ -141,7 +157,7 @@ def evaluate(dataset, methods: dict, skeleton, batch_size: int = 8, tags: tuple[
             path[name].append(path_error(out.joints, fut, root))
             pose[name].append(pose_error(out.joints, fut, root))
             for i in range(len(joints)):
-                plaus[name].append(plausibility(out.joints[i], points[i], skeleton, fps))
+                plaus[name].append(plausibility(out.joints[i], points[i], skeleton, fps, fut[i]))
             if true_maps is not None and name in ("model", "zero_velocity"):
                 labels = batch["contact_points"][:, past:, :, 3] > 0.5
                 q = contact_quality(out.contact_maps, out.contact_points, true_maps, labels,
@@ -167,7 +183,7 @@ def evaluate(dataset, methods: dict, skeleton, batch_size: int = 8, tags: tuple[
     for name in methods:
         pe, qe = np.concatenate(path[name]), np.concatenate(pose[name])
         res["overall"][name] = table(pe, qe, clusters)
-        res["plausibility"][name] = _summarise_plausibility(plaus[name])
+        res["plausibility"][name] = summarise_plausibility(plaus[name])
         if len(wt) == len(pe):
             for ti, tname in enumerate(tags):
                 sel = wt == ti
@@ -217,8 +233,11 @@ def evaluate_folder(folder, split: str, model: Forecaster, methods: dict, a, str
     if a.max_windows:
         ds = torch.utils.data.Subset(ds, range(min(a.max_windows, len(ds))))
     tags = getattr(ds, "dataset", ds).behaviour_names or ()
-    return evaluate(ds, methods, model.skeleton, batch_size=a.batch_size, tags=tuple(tags),
-                    contact=model.meta.contact, progress=not a.no_progress, clusters=clusters)
+    res = evaluate(ds, methods, model.skeleton, batch_size=a.batch_size, tags=tuple(tags),
+                   contact=model.meta.contact, progress=not a.no_progress, clusters=clusters)
+    index = Path(folder) / "index.json"
+    res["real"] = index.exists() and "attribution" in json.loads(index.read_text())   # captured clips
+    return res
 
 
 def main(argv=None) -> None:

@@ -13,33 +13,53 @@ _COLUMNS = ("0.5s", "1.0s", "1.5s", "2.0s", "mean")
 
 
 def acceptance(res: dict) -> list[tuple[str, bool, str]]:
-    """The shipped weights' acceptance criteria (model/weights/MODEL_CARD.md) on these results:
-    (criterion, holds, the figures)."""
+    """The shipped weights' acceptance criteria (model/weights/MODEL_CARD.md) on these results, those of
+    a real split (`res["real"]`) or of a synthetic one: (criterion, holds, the figures). "Baseline" at a
+    horizon is the lower of zero and constant velocity there."""
     o, out = res["overall"], []
 
     def get(name, kind, col):
         return o[name][kind][col] if name in o else float("nan")
 
-    cv_mean, cv_2s = get("constant_velocity", "path", "mean"), get("constant_velocity", "path", "2.0s")
-    m_mean, m_2s = get("model", "path", "mean"), get("model", "path", "2.0s")
-    out.append(("mean path error <= 0.85 x constant velocity", m_mean <= 0.85 * cv_mean,
-                f"{m_mean:.1f} vs 0.85 x {cv_mean:.1f} = {0.85 * cv_mean:.1f} mm"))
-    out.append(("path error at 2.0 s <= 0.85 x constant velocity", m_2s <= 0.85 * cv_2s,
-                f"{m_2s:.1f} vs 0.85 x {cv_2s:.1f} = {0.85 * cv_2s:.1f} mm"))
-    zv_pose, m_pose = get("zero_velocity", "pose", "mean"), get("model", "pose", "mean")
-    out.append(("mean pose error <= 0.85 x zero velocity", m_pose <= 0.85 * zv_pose,
-                f"{m_pose:.1f} vs 0.85 x {zv_pose:.1f} = {0.85 * zv_pose:.1f} mm"))
-    gt, wo = get("model_gt_contacts", "path", "mean"), get("model_without_contacts", "path", "mean")
-    out.append(("mean path: ground-truth contacts <= predicted contacts < w/o contact", gt <= m_mean < wo,
-                f"{gt:.1f} <= {m_mean:.1f} < {wo:.1f} mm"))
-    cq = res.get("contact_quality", {})
-    if "stage1" in cq and "repeat_last_map" in cq:
-        s1, rep = cq["stage1"], cq["repeat_last_map"]
-        out.append(("stage 1 future contact-map MSE < repeat the last map",
-                    s1["future_map_mse"] < rep["future_map_mse"],
-                    f"{s1['future_map_mse']:.3g} vs {rep['future_map_mse']:.3g}"))
-        out.append(("stage 1 contact F1 > repeat the last map", s1["f1"] > rep["f1"],
-                    f"{s1['f1']:.3f} vs {rep['f1']:.3f}"))
+    m_path, m_pose = get("model", "path", "mean"), get("model", "pose", "mean")
+    zv_pose = get("zero_velocity", "pose", "mean")
+    if res.get("real"):
+        for col in ("1.0s", "2.0s"):
+            base = min(get("zero_velocity", "path", col), get("constant_velocity", "path", col))
+            m = get("model", "path", col)
+            out.append((f"path error at {col} <= 0.9 x the better baseline", m <= 0.9 * base,
+                        f"{m:.1f} vs 0.9 x {base:.1f} = {0.9 * base:.1f} mm"))
+        worse = [c for c in _COLUMNS[:4] if get("model", "pose", c) > get("zero_velocity", "pose", c)]
+        out.append(("pose error <= zero velocity's at 0.5, 1, 1.5 and 2 s", not worse,
+                    " / ".join(f"{get('model', 'pose', c):.1f} vs {get('zero_velocity', 'pose', c):.1f}"
+                               for c in _COLUMNS[:4]) + " mm"))
+        out.append(("mean pose error <= 0.9 x zero velocity", m_pose <= 0.9 * zv_pose,
+                    f"{m_pose:.1f} vs 0.9 x {zv_pose:.1f} = {0.9 * zv_pose:.1f} mm"))
+        p = res["plausibility"].get("model", {})
+        slide, deep = p.get("true_stance_slide_mm_per_frame_mean", float("nan")), p.get("frames_deeper_than_1cm_pct",
+                                                                                         float("nan"))
+        out.append(("foot slide on true stance frames <= 2 mm/frame", slide <= 2.0, f"{slide:.2f} mm/frame"))
+        out.append(("forecast frames with a foot > 1 cm below the surface <= 1 %", deep <= 1.0, f"{deep:.2f} %"))
+    else:
+        cv_path = get("constant_velocity", "path", "mean")
+        out.append(("mean path error <= 0.85 x constant velocity", m_path <= 0.85 * cv_path,
+                    f"{m_path:.1f} vs 0.85 x {cv_path:.1f} = {0.85 * cv_path:.1f} mm"))
+        out.append(("mean pose error <= 0.85 x zero velocity", m_pose <= 0.85 * zv_pose,
+                    f"{m_pose:.1f} vs 0.85 x {zv_pose:.1f} = {0.85 * zv_pose:.1f} mm"))
+        gt, wo = get("model_gt_contacts", "path", "mean"), get("model_without_contacts", "path", "mean")
+        out.append(("mean path: ground-truth contacts <= predicted contacts < w/o contact", gt <= m_path < wo,
+                    f"{gt:.1f} <= {m_path:.1f} < {wo:.1f} mm"))
+        cq = res.get("contact_quality", {})
+        if "stage1" in cq and "repeat_last_map" in cq:
+            s1, rep = cq["stage1"], cq["repeat_last_map"]
+            out.append(("stage 1 future contact-map MSE < repeat the last map",
+                        s1["future_map_mse"] < rep["future_map_mse"],
+                        f"{s1['future_map_mse']:.3g} vs {rep['future_map_mse']:.3g}"))
+            out.append(("stage 1 contact F1 > repeat the last map", s1["f1"] > rep["f1"],
+                        f"{s1['f1']:.3f} vs {rep['f1']:.3f}"))
+    wo = get("model_without_contacts", "path", "mean")
+    out.append(("predicted contacts beat w/o contact on mean path by >= 5 %", m_path <= 0.95 * wo,
+                f"{m_path:.1f} vs 0.95 x {wo:.1f} = {0.95 * wo:.1f} mm"))
     return out
 
 
@@ -88,11 +108,12 @@ def set_markdown(res: dict, title: str, level: str = "##") -> list[str]:
                         f"{q['f1_vs_true_map_flags']:.3f}", f"{q['contact_point_error_mm']:.1f}",
                         f"{q['future_map_mse']:.5f}") for k, q in res["contact_quality"].items()])
     out += _table(f"{sub} Physical plausibility of the predicted motion",
-                  ("method", "stance slide mean (mm/frame)", "p95", "depth below surface mean (mm)", "max",
-                   "frames > 2 cm deep (%)"),
+                  ("method", "stance slide mean (mm/frame)", "p95", "slide on true stance frames (mm/frame)",
+                   "depth below surface mean (mm)", "max", "frames with a foot > 1 cm deep (%)"),
                   [(name, f"{p['stance_slide_mm_per_frame_mean']:.2f}", f"{p['stance_slide_mm_per_frame_p95']:.2f}",
+                    f"{p['true_stance_slide_mm_per_frame_mean']:.2f}",
                     f"{p['depth_below_surface_mm_mean']:.2f}", f"{p['depth_below_surface_mm_max']:.1f}",
-                    f"{p['frames_deeper_than_2cm_pct']:.2f}") for name, p in res["plausibility"].items()])
+                    f"{p['frames_deeper_than_1cm_pct']:.2f}") for name, p in res["plausibility"].items()])
     return out
 
 

@@ -283,14 +283,20 @@ def orphaned_ids() -> list:
     return out
 
 
-def has_orphans() -> bool:
-    """Cheap enough for a panel: a rig in no scene with a record, or a forecast action without its rig."""
+def forecast_without_rig() -> bool:
+    """Whether a forecast action's rig is gone or in no scene (the forecast actions are few: cheap enough
+    for every depsgraph update)."""
     for action in bpy.data.actions:
         if is_forecast_action(action):
             owner = action.get(OWNER)
             if owner is None or not owner.users_scene:
                 return True
-    return bool(orphaned_rigs())
+    return False
+
+
+def has_orphans() -> bool:
+    """Cheap enough for a panel: a rig in no scene with a record, or a forecast action without its rig."""
+    return forecast_without_rig() or bool(orphaned_rigs())
 
 
 def clear_orphaned_forecasts() -> int:

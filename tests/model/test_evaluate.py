@@ -40,6 +40,53 @@ def test_a_foot_sliding_on_the_floor_slides_by_its_step_and_a_sunken_one_is_that
     assert np.max(out["depth_mm"]) == pytest.approx(25.0, abs=1e-3)
 
 
+def test_sliding_is_also_measured_on_the_true_stance_frames_and_a_deep_frame_is_one_below_1cm():
+    floor = _floor(4000)
+    truth = _standing()
+    j = _standing()
+    j[:, SMPLX22.index("left_ankle"), 0] = np.arange(60) * 0.01     # the forecast foot slides 1 cm per frame
+    j[:30, SMPLX22.index("right_foot"), 2] = -0.015                 # 1.5 cm deep for half the frames
+    out = evaluate.plausibility(j, floor, SMPLX22, 30.0, truth)
+    assert np.max(out["true_stance_slide_mm_per_frame"]) == pytest.approx(10.0, abs=1e-3)
+    assert (out["deep_frames"], out["frames"]) == (30, 60)
+    truth[:, SMPLX22.index("left_ankle"), 0] = np.arange(60) * 0.02   # the true foot moves: not a stance
+    moving = evaluate.plausibility(j, floor, SMPLX22, 30.0, truth)
+    assert max(moving["true_stance_slide_mm_per_frame"]) == pytest.approx(0.0, abs=1e-6)
+    summary = evaluate.summarise_plausibility([out])
+    assert summary["frames_deeper_than_1cm_pct"] == pytest.approx(50.0)
+
+
+def _result(real, model, zv, cv, wo, slide=1.0, deep=0.5):
+    cols = ("0.5s", "1.0s", "1.5s", "2.0s", "mean")
+
+    def row(path, pose):
+        return {"path": dict(zip(cols, path)), "pose": dict(zip(cols, pose))}
+
+    return {"real": real, "overall": {"model": row(*model), "zero_velocity": row(*zv), "constant_velocity": row(*cv),
+                                      "model_without_contacts": row(*wo), "model_gt_contacts": row(*model)},
+            "plausibility": {"model": {"true_stance_slide_mm_per_frame_mean": slide,
+                                       "frames_deeper_than_1cm_pct": deep}}, "contact_quality": {}}
+
+
+def test_a_real_split_is_judged_against_the_better_baseline_at_each_horizon():
+    from model.evaluation_report import acceptance
+
+    zv = ((100, 200, 300, 400, 250), (50, 100, 150, 200, 125))
+    cv = ((80, 300, 500, 700, 400), (60, 120, 180, 240, 150))
+    good = ((70, 170, 250, 350, 210), (45, 90, 130, 170, 110))
+    holds = dict((c, ok) for c, ok, _ in acceptance(_result(True, good, zv, cv, wo=((0,) * 5, (0,) * 5))))
+    assert holds["path error at 1.0s <= 0.9 x the better baseline"]          # 170 <= 0.9 x min(200, 300)
+    assert holds["path error at 2.0s <= 0.9 x the better baseline"]          # 350 <= 0.9 x 400
+    assert holds["pose error <= zero velocity's at 0.5, 1, 1.5 and 2 s"]
+    assert holds["mean pose error <= 0.9 x zero velocity"]                  # 110 <= 112.5
+    assert not holds["predicted contacts beat w/o contact on mean path by >= 5 %"]
+    one_worse = (good[0], (45, 101, 130, 170, 110))
+    holds = dict((c, ok) for c, ok, _ in acceptance(_result(True, one_worse, zv, cv, wo=zv, slide=2.5)))
+    assert not holds["pose error <= zero velocity's at 0.5, 1, 1.5 and 2 s"]
+    assert not holds["foot slide on true stance frames <= 2 mm/frame"]
+    assert holds["predicted contacts beat w/o contact on mean path by >= 5 %"]   # 210 <= 0.95 x 250
+
+
 def test_contact_quality_counts_flags_and_measures_point_error_by_hand():
     maps = np.zeros((1, 2, 22, 3), np.float32)
     maps[0, 0, 7, 1] = 0.9        # joint 7 flagged at frame 0 (true), at frame 1 not (a miss)

@@ -174,3 +174,28 @@ def test_a_deleted_rigs_forecast_is_cleared_as_orphaned_and_the_rig_can_be_purge
     after = data_counts(bpy)
     # Everything is gone but the floor: the rig, its armature and its action went with the purge.
     assert after == dict(counts, actions=0, objects=counts["objects"] - 1, armatures=0)
+
+
+def test_deleting_the_rig_takes_its_forecast_with_it(blender, walk):
+    """Before: deleting the rig with a forecast shown left 5 actions, 5 objects, a mesh, a node group, 10
+    materials and a collection until Clear Orphaned Forecasts was pressed."""
+    bpy = blender.bpy
+    user = walk.animation_data.action
+    counts = data_counts(bpy)
+    assert bpy.ops.contact_forecast.forecast(armature=walk.name, frames=30) == {'FINISHED'}
+    removal = blender.submodule("contact_forecast_addon.blender_data.rig_removal")
+    assert not bpy.app.timers.is_registered(removal.remove_orphaned_forecasts)   # a shown forecast is no orphan
+    for obj in bpy.context.selected_objects:
+        obj.select_set(False)
+    walk.select_set(True)
+    bpy.context.view_layer.objects.active = walk
+    bpy.ops.object.delete()
+    bpy.context.view_layer.update()
+
+    assert bpy.app.timers.is_registered(removal.remove_orphaned_forecasts)
+    removal.remove_orphaned_forecasts()             # what the timer runs (the bpy module has no event loop)
+    bpy.app.timers.unregister(removal.remove_orphaned_forecasts)
+    assert not blender.api.has_orphaned(bpy.context)
+    assert not user.use_fake_user                   # the user's own action as it was
+    bpy.ops.outliner.orphans_purge(do_recursive=True)
+    assert data_counts(bpy) == dict(counts, actions=0, objects=counts["objects"] - 1, armatures=0)
