@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .blender_data import ownership
+from .blender_data import ownership, user_keys
 from .environment.weights import checkpoint_info, load_forecaster
 from .errors import ForecastError
 from .read import scene_points
@@ -87,9 +87,9 @@ def forecast(context, armature, frame: int | None = None, settings: ForecastSett
     preview_joint = preview_joint_index(settings)
     include = collection_named(settings.include_collection, "include")
     exclude = collection_named(settings.exclude_collection, "exclude")
-    rec = ownership.record_of(obj)
-    if rec is not None:
-        ownership.show_user_action(obj, rec)
+    rec, kept = user_keys.show_users_past(obj)
+    if kept:
+        prep.warnings.append(user_keys.kept_message(obj, kept))
     try:
         report(0.15, "Reading the past")
         window = read_shot_past(context, prep, meta.past, meta.fps)
@@ -150,9 +150,9 @@ def key_prediction(context, armature, joints, contact_points=None, frame: int | 
             raise ForecastError(f"contact_maps have shape {contact_maps.shape}; expected "
                                 f"[{len(joints)}, 22, {len(scene_points)}] (frames, joints, scene points)")
     prep = prepare_shot(context, armature, frame, settings.joint_map, _frames_to_key(settings, len(joints)), fps)
-    rec = ownership.record_of(prep.obj)
-    if rec is not None:
-        ownership.show_user_action(prep.obj, rec)
+    rec, kept = user_keys.show_users_past(prep.obj)
+    if kept:
+        prep.warnings.append(user_keys.kept_message(prep.obj, kept))
     try:
         window = read_shot_past(context, prep, past, fps)
     except BaseException:
@@ -173,11 +173,15 @@ def has_forecast(armature) -> bool:
     return armature is not None and ownership.record_of(armature) is not None
 
 
-def clear(context, armature) -> None:
-    """Remove the forecast shown on `armature` and show the user's own action again."""
+def clear(context, armature) -> str:
+    """Remove the forecast shown on `armature` and show the user's own action again, with the keys the
+    user set while it was shown moved into that action. Returns what was kept ("" when nothing)."""
     obj = armature_object(armature)
+    kept = user_keys.keep_user_keys(obj)
+    message = user_keys.kept_message(obj, kept) if kept else ""
     if not ownership.remove_forecast(obj):
         raise ForecastError(f"Armature {obj.name!r} shows no forecast: there is nothing to clear")
+    return message
 
 
 def clear_orphaned(context) -> int:

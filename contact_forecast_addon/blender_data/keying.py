@@ -73,9 +73,15 @@ def existing_channelbag(id_data, action):
         return action
     ad = id_data.animation_data
     slot = None if ad is None else ad.action_slot
-    if slot is None:
-        return None
-    for layer in action.layers:
+    return None if slot is None else slot_channelbag(action, slot.identifier)
+
+
+def slot_channelbag(action, identifier: str):
+    """The curves of `action` for the slot `identifier` (the action itself on 4.2/4.3); None if none."""
+    if not SLOTTED:
+        return action
+    slot = find_slot(action, identifier)
+    for layer in action.layers if slot is not None else ():
         for strip in layer.strips:
             bag = strip.channelbag(slot)
             if bag is not None:

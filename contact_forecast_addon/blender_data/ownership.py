@@ -41,6 +41,7 @@ class ForecastRecord:
     parts: list                 # the other IDs the forecast made (None where deleted by hand)
     user_values: dict | None = None   # "data_path|index" -> value, for keyed channels the user's action does
                                       # not animate: what they were before the forecast animated them
+    written: list | None = None       # the values keyed, channels × frames (frame + 1 … end), flat
 
 
 def _owned_by(id_data, tag: str, obj) -> bool:
@@ -60,7 +61,8 @@ def record_of(obj) -> ForecastRecord | None:
         user_extrapolation=str(data.get("user_extrapolation", "")),
         frame=int(data.get("frame", 0)), end=int(data.get("end", 0)),
         channels=list(data.get("channels", [])), parts=_own_parts(obj, data.get("parts", [])),
-        user_values=dict(zip(data.get("user_channels", []), data.get("user_values", []))))
+        user_values=dict(zip(data.get("user_channels", []), data.get("user_values", []))),
+        written=list(data.get("written", [])))
 
 
 def _own_parts(obj, parts) -> list:
@@ -142,11 +144,13 @@ def create_forecast_action(obj, frame: int):
     return forecast, keying.channelbag(obj, forecast)
 
 
-def finish_record(obj, end: int, channels: list, user_values: dict | None = None) -> None:
-    """The forecast's last frame, its keyed channels ("data_path|index"), and the values of those the
-    user's action does not animate (the forecast's action sets them; Clear puts these back)."""
+def finish_record(obj, end: int, channels: list, user_values: dict | None = None, written=()) -> None:
+    """The forecast's last frame, its keyed channels ("data_path|index"), the values of those the
+    user's action does not animate (the forecast's action sets them; Clear puts these back), and the
+    values it keyed (channels × frames, flat; user_keys.py tells the user's own keys by them)."""
     obj[RECORD]["end"] = int(end)
     obj[RECORD]["channels"] = list(channels)
+    obj[RECORD]["written"] = [float(v) for v in written]
     values = user_values or {}
     obj[RECORD]["user_channels"] = list(values)
     obj[RECORD]["user_values"] = [float(v) for v in values.values()]

@@ -131,7 +131,7 @@ class CONTACT_FORECAST_OT_clear(bpy.types.Operator):
 
     def execute(self, context):
         try:
-            api.clear(context, _target_armature(self, context))
+            kept = api.clear(context, _target_armature(self, context))
         except ForecastError as e:
             self.report({'ERROR'}, str(e))
             return {'CANCELLED'}
@@ -139,6 +139,8 @@ class CONTACT_FORECAST_OT_clear(bpy.types.Operator):
             return _unexpected(self, context, "Clear")
         panel = settings_of(context)
         panel.last_summary, panel.last_timings, panel.last_warnings = "", "", ""
+        if kept:
+            self.report({'INFO'}, kept[0].upper() + kept[1:])
         return {'FINISHED'}
 
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..blender_data import keying, ownership
+from ..blender_data import keying, ownership, user_keys
 from ..errors import ForecastError
 from ..read.armature import armature_object
 
@@ -21,8 +21,8 @@ def objects_sharing_action(armature) -> list[str]:
 
 def apply_forecast(armature, key_step: int = 1) -> int:
     """Write the forecast into the user's own action (a key every `key_step` frames, and on the
-    last frame), then clear it. Returns how many keys were written. Creates the user's action when
-    the rig had none."""
+    last frame), with the keys the user set while it was shown, then clear it. Returns how many forecast
+    keys were written. Creates the user's action when the rig had none."""
     import bpy
 
     obj = armature_object(armature)
@@ -51,6 +51,7 @@ def apply_forecast(armature, key_step: int = 1) -> int:
         pick = (x > rec.frame + 1e-6) & (x <= rec.end + 1e-6)
         pick &= (np.abs((x - rec.frame) % key_step) < 1e-6) | (np.abs(x - rec.end) < 1e-6)
         curves[(path, int(index))] = (x[pick], y[pick], fc.evaluate(rec.frame))
+    kept = user_keys.user_keys(obj)                  # keys the user set while the forecast was shown
     ownership.remove_forecast(obj)
     if user is None:
         user = bpy.data.actions.new(f"{obj.name}Action")
@@ -67,4 +68,5 @@ def apply_forecast(armature, key_step: int = 1) -> int:
             keying.cut_after(fc, rec.frame, until=rec.end)
         keying.add_keys(fc, x, y)
         written += len(x)
+    user_keys.put_keys(bag, kept)
     return written

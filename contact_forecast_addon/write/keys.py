@@ -32,11 +32,11 @@ def key_forecast(context, prep, window, joints_units, contact_points_m, model_fp
     key_frames = prep.frame + np.arange(1, prep.count + 1, dtype=np.float64)
     action, bag = ownership.create_forecast_action(obj, prep.frame)
     try:
-        channels, user_values = write_bone_keys(obj, bag, keys, window.state, prep.frame, key_frames)
+        channels, user_values, written = write_bone_keys(obj, bag, keys, window.state, prep.frame, key_frames)
     except BaseException:
         ownership.remove_forecast(obj)                # leave no half-written forecast behind
         raise
-    ownership.finish_record(obj, prep.frame + prep.count, channels, user_values)
+    ownership.finish_record(obj, prep.frame + prep.count, channels, user_values, written)
     prep.timings["keying"] = time.perf_counter() - t1
     mpu = window.metres_per_unit
     return dict(
@@ -54,13 +54,14 @@ def contacts_in_units(cp, mpu):
     return out
 
 
-def write_bone_keys(obj, bag, keys: BoneKeys, state, frame, key_frames) -> tuple[list, dict]:
+def write_bone_keys(obj, bag, keys: BoneKeys, state, frame, key_frames) -> tuple[list, dict, list]:
     """Key the transform channels of keys.bones and its custom properties. Returns the channels written
-    ("path|index") and, for those the user's action does not animate, their value before the forecast."""
+    ("path|index"), for those the user's action does not animate their value before the forecast, and
+    the values written [channels × key frames, flat] (what tells the user's own keys from the forecast's)."""
     import bpy
 
     existing = {(fc.data_path, fc.array_index) for fc in bag.fcurves}
-    channels, user_values = [], {}
+    channels, user_values, written = [], {}, []
 
     def key(path, index, group, values, current):
         fc = keying.find_fcurve(bag, path, index)
@@ -71,6 +72,7 @@ def write_bone_keys(obj, bag, keys: BoneKeys, state, frame, key_frames) -> tuple
             fc.modifiers.remove(mod)
         keying.replace_after(fc, frame, key_frames, values, float(current))
         channels.append(f"{path}|{index}")
+        written.extend(float(v) for v in values)
 
     for j, b in enumerate(keys.bones):
         pb = obj.pose.bones[obj.data.bones[b].name]
@@ -100,4 +102,4 @@ def write_bone_keys(obj, bag, keys: BoneKeys, state, frame, key_frames) -> tuple
     for bone, prop, values, current in keys.properties:
         path = f'{obj.pose.bones[bone].path_from_id()}["{bpy.utils.escape_identifier(prop)}"]'
         key(path, 0, bone, values, current)
-    return channels, user_values
+    return channels, user_values, written
