@@ -42,6 +42,7 @@ class ForecastRecord:
     user_values: dict | None = None   # "data_path|index" -> value, for keyed channels the user's action does
                                       # not animate: what they were before the forecast animated them
     written: list | None = None       # the values keyed, channels × frames (frame + 1 … end), flat
+    baked: list | None = None         # new channels whose curves start with the NLA strips' past
 
 
 def _owned_by(id_data, tag: str, obj) -> bool:
@@ -62,7 +63,7 @@ def record_of(obj) -> ForecastRecord | None:
         frame=int(data.get("frame", 0)), end=int(data.get("end", 0)),
         channels=list(data.get("channels", [])), parts=_own_parts(obj, data.get("parts", [])),
         user_values=dict(zip(data.get("user_channels", []), data.get("user_values", []))),
-        written=list(data.get("written", [])))
+        written=list(data.get("written", [])), baked=list(data.get("baked", [])))
 
 
 def _own_parts(obj, parts) -> list:
@@ -144,13 +145,15 @@ def create_forecast_action(obj, frame: int):
     return forecast, keying.channelbag(obj, forecast)
 
 
-def finish_record(obj, end: int, channels: list, user_values: dict | None = None, written=()) -> None:
+def finish_record(obj, end: int, channels: list, user_values: dict | None = None, written=(), baked=()) -> None:
     """The forecast's last frame, its keyed channels ("data_path|index"), the values of those the
     user's action does not animate (the forecast's action sets them; Clear puts these back), and the
-    values it keyed (channels × frames, flat; user_keys.py tells the user's own keys by them)."""
+    values it keyed (channels × frames, flat; user_keys.py tells the user's own keys by them), and the
+    new channels whose curves start with the NLA strips' past (read/nla_past.py)."""
     obj[RECORD]["end"] = int(end)
     obj[RECORD]["channels"] = list(channels)
     obj[RECORD]["written"] = [float(v) for v in written]
+    obj[RECORD]["baked"] = list(baked)
     values = user_values or {}
     obj[RECORD]["user_channels"] = list(values)
     obj[RECORD]["user_values"] = [float(v) for v in values.values()]

@@ -51,7 +51,10 @@ def user_keys(obj) -> list[tuple[str, int, float, float, str]]:
         x, y = _keys(fc)
         ufc = keying.find_fcurve(user, fc.data_path, fc.array_index)
         ours = _held(x, y, *_keys(ufc))
-        row = rows.get(f"{fc.data_path}|{fc.array_index}")
+        channel = f"{fc.data_path}|{fc.array_index}"
+        if channel in (rec.baked or ()):
+            ours |= x <= rec.frame + 1e-6              # the NLA strips' past the forecast copied in
+        row = rows.get(channel)
         if row is not None:
             k = np.rint(x - rec.frame - 1).astype(int)
             keyed = (k >= 0) & (k < count) & (np.abs(x - np.rint(x)) < 1e-6)

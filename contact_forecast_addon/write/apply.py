@@ -50,18 +50,24 @@ def apply_forecast(armature, key_step: int = 1) -> int:
         x, y = co[0::2], co[1::2]
         pick = (x > rec.frame + 1e-6) & (x <= rec.end + 1e-6)
         pick &= (np.abs((x - rec.frame) % key_step) < 1e-6) | (np.abs(x - rec.end) < 1e-6)
-        curves[(path, int(index))] = (x[pick], y[pick], fc.evaluate(rec.frame))
+        past = x <= rec.frame + 1e-6 if entry in (rec.baked or ()) else np.zeros(len(x), bool)
+        curves[(path, int(index))] = (x[past], y[past], x[pick], y[pick], fc.evaluate(rec.frame))
     kept = user_keys.user_keys(obj)                  # keys the user set while the forecast was shown
     ownership.remove_forecast(obj)
+    ad = obj.animation_data
     if user is None:
         user = bpy.data.actions.new(f"{obj.name}Action")
         keying.assign_action(obj, user)
+        if len(ad.nla_tracks):                       # over NLA strips: no hold of the first key over the past
+            ad.action_extrapolation = 'HOLD_FORWARD'
     bag = keying.channelbag(obj, user)
     written = 0
-    for (path, index), (x, y, at_frame) in curves.items():
+    for (path, index), (px, py, x, y, at_frame) in curves.items():
         group = path.split('"')[1] if path.startswith("pose.bones[") else ""
         fc = keying.ensure_fcurve(bag, path, index, group)
-        if len(fc.keyframe_points) == 0:
+        if len(fc.keyframe_points) == 0 and len(px):
+            keying.add_keys(fc, px, py, interpolation='LINEAR')   # the NLA strips' past, as it was shown
+        elif len(fc.keyframe_points) == 0:
             kp = fc.keyframe_points.insert(rec.frame, at_frame)
             kp.interpolation = 'BEZIER'
         else:

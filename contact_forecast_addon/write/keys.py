@@ -7,6 +7,7 @@ import time
 import numpy as np
 
 from ..blender_data import keying, ownership
+from ..read.nla_past import read_nla_past
 from ..rig import rotations
 from ..solve import bones
 from ..solve.pose import BoneKeys, solve_forecast
@@ -27,16 +28,18 @@ def key_forecast(context, prep, window, joints_units, contact_points_m, model_fp
             ownership.show_forecast(obj, rec)
         raise
     t1 = time.perf_counter()
+    nla = read_nla_past(context, obj, prep.frame)    # before the forecast action is shown
     if rec is not None:
         ownership.remove_forecast(obj)                # a second forecast replaces the first
     key_frames = prep.frame + np.arange(1, prep.count + 1, dtype=np.float64)
     action, bag = ownership.create_forecast_action(obj, prep.frame)
     try:
-        channels, user_values, written = write_bone_keys(obj, bag, keys, window.state, prep.frame, key_frames)
+        channels, user_values, written, baked = write_bone_keys(obj, bag, keys, window.state, prep.frame,
+                                                                key_frames, nla)
     except BaseException:
         ownership.remove_forecast(obj)                # leave no half-written forecast behind
         raise
-    ownership.finish_record(obj, prep.frame + prep.count, channels, user_values, written)
+    ownership.finish_record(obj, prep.frame + prep.count, channels, user_values, written, baked)
     prep.timings["keying"] = time.perf_counter() - t1
     mpu = window.metres_per_unit
     return dict(
@@ -54,20 +57,25 @@ def contacts_in_units(cp, mpu):
     return out
 
 
-def write_bone_keys(obj, bag, keys: BoneKeys, state, frame, key_frames) -> tuple[list, dict, list]:
+def write_bone_keys(obj, bag, keys: BoneKeys, state, frame, key_frames, nla=None) -> tuple[list, dict, list, list]:
     """Key the transform channels of keys.bones and its custom properties. Returns the channels written
-    ("path|index"), for those the user's action does not animate their value before the forecast, and
-    the values written [channels × key frames, flat] (what tells the user's own keys from the forecast's)."""
+    ("path|index"), for those the user's action does not animate their value before the forecast, the
+    values written [channels × key frames, flat] (what tells the user's own keys from the forecast's),
+    and the new channels that start with the NLA strips' past (`nla`, read_nla_past's)."""
     import bpy
 
     existing = {(fc.data_path, fc.array_index) for fc in bag.fcurves}
-    channels, user_values, written = [], {}, []
+    channels, user_values, written, baked = [], {}, [], []
 
     def key(path, index, group, values, current):
         fc = keying.find_fcurve(bag, path, index)
         if fc is None:
             user_values[f"{path}|{index}"] = float(current)
             fc = keying.ensure_fcurve(bag, path, index, group)
+            past = None if nla is None else nla.of(obj, path, index)
+            if past is not None:                      # the strips' past, not the first key held over it
+                keying.add_keys(fc, nla.frames, past, interpolation='LINEAR')
+                baked.append(f"{path}|{index}")
         for mod in list(fc.modifiers):
             fc.modifiers.remove(mod)
         keying.replace_after(fc, frame, key_frames, values, float(current))
@@ -102,4 +110,4 @@ def write_bone_keys(obj, bag, keys: BoneKeys, state, frame, key_frames) -> tuple
     for bone, prop, values, current in keys.properties:
         path = f'{obj.pose.bones[bone].path_from_id()}["{bpy.utils.escape_identifier(prop)}"]'
         key(path, 0, bone, values, current)
-    return channels, user_values, written
+    return channels, user_values, written, baked
