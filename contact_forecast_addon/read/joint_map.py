@@ -33,7 +33,7 @@ def resolve_joint_map(obj, choice: str = AUTO, rig=None) -> joint_maps.ResolvedJ
     else:
         spec = joint_maps.preset(choice)
     resolved = joint_maps.bind_joint_map(spec, rig, f"armature {name}")
-    posed = matrices(obj.pose.bones, "matrix", len(rig.names))[:, :3, 3]
+    posed = rig.extend_pose(matrices(obj.pose.bones, "matrix", rig.real_count))[:, :3, 3]
     resolved.warnings.extend(joint_maps.validate_pose(resolved, resolved.joints_from_heads(posed), f"armature {name}"))
     return resolved
 

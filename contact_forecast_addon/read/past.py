@@ -26,13 +26,26 @@ def matrices(collection, prop: str, count: int) -> np.ndarray:
 
 
 def rig_arrays(obj) -> RigArrays:
+    """The rig's bones, then each leaf bone's tail as "<name>_end" (a BVH's End Site: a foot with no toe)."""
     bones = obj.data.bones
     names = [b.name for b in bones]
     index = {n: i for i, n in enumerate(names)}
-    parents = np.array([index[b.parent.name] if b.parent else -1 for b in bones])
-    connected = np.array([bool(b.use_connect) for b in bones])
-    return RigArrays(names=names, parents=parents, rest=matrices(bones, "matrix_local", len(bones)),
-                     connected=connected)
+    parents = [index[b.parent.name] if b.parent else -1 for b in bones]
+    connected = [bool(b.use_connect) for b in bones]
+    rest = matrices(bones, "matrix_local", len(bones))
+    tails = []
+    for i, b in enumerate(bones):
+        if not len(b.children) and f"{b.name}_end" not in index:
+            m = rest[i].copy()
+            m[:3, 3] = tuple(b.tail_local)
+            names.append(f"{b.name}_end")
+            parents.append(i)
+            connected.append(True)
+            tails.append(m)
+    if tails:
+        rest = np.concatenate([rest, np.stack(tails)])
+    return RigArrays(names=names, parents=np.array(parents), rest=rest, connected=np.array(connected),
+                     real=len(bones))
 
 
 def metres_per_unit(scene) -> float:
@@ -106,11 +119,12 @@ def _check_finite(obj, frame, matrices, bones, world):
 
 
 def read_past(context, obj, jmap: ResolvedJointMap, frame: int, past: int, model_fps: float,
-              future_count: int, check_bones=None) -> PastWindow:
+              future_count: int, check_bones=None, rig: RigArrays | None = None) -> PastWindow:
     """The `past` joints ending at `frame` (world space, metres), the pose at `frame`, and the object's
     world matrix over the `future_count` scene frames after it. The scene's frame is restored.
 
-    check_bones: bone indices whose pose must be finite (default: the bones the joints are read from)."""
+    check_bones: bone indices whose pose must be finite (default: the bones the joints are read from).
+    rig: `rig_arrays(obj)`, when the caller has it (the map reads the tails of leaf bones too)."""
     scene = context.scene
     frame_before, subframe_before = scene.frame_current, scene.frame_subframe
     fps = scene_fps(scene)
@@ -118,9 +132,10 @@ def read_past(context, obj, jmap: ResolvedJointMap, frame: int, past: int, model
     scale = metres_per_unit(scene)
     weights = jmap.weights
     used = np.flatnonzero(np.abs(weights).sum(0) > 0)
-    check = sorted(set(used.tolist()) | set(check_bones or ()))
-    depsgraph = context.evaluated_depsgraph_get()
     n = len(obj.pose.bones)
+    rig = rig if rig is not None else rig_arrays(obj)
+    check = sorted(b for b in set(used.tolist()) | set(check_bones or ()) if b < n)
+    depsgraph = context.evaluated_depsgraph_get()
     joints = np.empty((past,) + (weights.shape[0], 3))
     buf = np.empty(n * 16, np.float32)
     cache: dict[float, np.ndarray] = {}
@@ -132,7 +147,10 @@ def read_past(context, obj, jmap: ResolvedJointMap, frame: int, past: int, model
                 ev = obj.evaluated_get(depsgraph)
                 ev.pose.bones.foreach_get("matrix", buf)
                 mats = buf.reshape(n, 4, 4)                                  # column-major: row 3 = translation
-                heads = mats[:, 3, :3].astype(np.float64)
+                if rig.real_count < len(rig.names):
+                    heads = rig.extend_pose(mats.transpose(0, 2, 1).astype(np.float64))[:, :3, 3]
+                else:
+                    heads = mats[:, 3, :3].astype(np.float64)
                 world = np.array(ev.matrix_world, np.float64)
                 _check_finite(obj, f, mats, check, world)
                 heads_world = heads @ world[:3, :3].T + world[:3, 3]
@@ -173,7 +191,7 @@ def _may_move(obj) -> bool:
 def check_bones_can_be_keyed(obj, rig: RigArrays, bones, jmap: ResolvedJointMap, inheritance: bool = True) -> None:
     """Refuse bones whose transform is not theirs to key: constraints, drivers, and (with
     `inheritance`) inheritance the solve does not model. A refusal names every constrained bone."""
-    names = [rig.names[b] for b in bones]
+    names = [rig.names[b] for b in bones if b < rig.real_count]        # a tail is read, never keyed
     mapped = set(jmap.bones.values()) | set(jmap.spine_chain)
     constrained = []
     for name in names:

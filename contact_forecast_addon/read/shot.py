@@ -60,7 +60,7 @@ def read_shot_past(context, prep: Shot, past: int, model_fps: float) -> past_rea
     """The past window of the shot; refuses a frame with no past, warns of padding, stepped keys and scale."""
     t0 = time.perf_counter()
     window = past_reading.read_past(context, prep.obj, prep.jmap, prep.frame, past, model_fps, prep.count,
-                                check_bones=prep.plan.keyed)
+                                    check_bones=prep.plan.keyed, rig=prep.rig)
     prep.timings["read_past"] = time.perf_counter() - t0
     mirrored = np.linalg.det(window.state.matrix_world[:3, :3]) < 0
     joint_maps.validate_pose(prep.jmap, window.joints, f"armature {prep.obj.name!r} over the past frames", mirrored)

@@ -1,4 +1,5 @@
-"""A rig's rest state as arrays (numpy only): bone names, parents, rest matrices, connections."""
+"""A rig's rest state as arrays (numpy only): bone names, parents, rest matrices, connections, and the
+tails of its leaf bones as bones of their own (capture skeletons end a foot at its tail: no toe bone)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -9,11 +10,33 @@ import numpy as np
 @dataclass
 class RigArrays:
     """The rig's rest state: bone names, parents (-1: none), rest matrices [B, 4, 4] (armature space),
-    and which bones are connected to their parent (cannot be translated)."""
+    and which bones are connected to their parent (cannot be translated). Bones from index `real` on
+    are tails: "<leaf>_end", a leaf bone's tail, posed with it (read, never keyed)."""
     names: list
     parents: np.ndarray
     rest: np.ndarray
     connected: np.ndarray
+    real: int = -1              # how many bones the armature has (-1: all of them)
+
+    @property
+    def real_count(self) -> int:
+        return len(self.names) if self.real < 0 else self.real
+
+    def extend_pose(self, pose: np.ndarray) -> np.ndarray:
+        """Pose matrices of the armature's bones [..., real, 4, 4] → with the tails [..., B, 4, 4]."""
+        n = self.real_count
+        if n == len(self.names):
+            return pose
+        tails = [pose[..., int(self.parents[v]), :, :] @ self.rest_relative(v) for v in range(n, len(self.names))]
+        return np.concatenate([pose, np.stack(tails, axis=-3)], axis=-3)
+
+    def extend_basis(self, basis: np.ndarray) -> np.ndarray:
+        """Local matrices [..., real, 4, 4] → with the tails' (identity) [..., B, 4, 4]."""
+        extra = len(self.names) - self.real_count
+        if not extra:
+            return basis
+        eye = np.broadcast_to(np.eye(4), basis.shape[:-3] + (extra, 4, 4))
+        return np.concatenate([basis, eye], axis=-3)
 
     @classmethod
     def from_heads(cls, names, parents, heads) -> "RigArrays":

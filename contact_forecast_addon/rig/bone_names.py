@@ -97,6 +97,10 @@ def detect_by_meaning(rig: RigArrays) -> tuple[str, dict[str, str]]:
         if joint:
             candidates.setdefault(joint, []).append((role[1], int(depth[b]), b))
     joints = {j: rig.names[min(c)[2]] for j, c in candidates.items()}
+    for side in ("left", "right"):             # no toe bone: the foot's tail (a BVH End Site)
+        ankle = joints.get(f"{side}_ankle")
+        if f"{side}_foot" not in joints and ankle is not None and f"{ankle}_end" in rig.names:
+            joints[f"{side}_foot"] = f"{ankle}_end"
     _name_a_three_bone_spine(rig, joints)
     return _family({p for _, p in parsed}), joints
 

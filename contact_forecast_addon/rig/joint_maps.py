@@ -283,6 +283,9 @@ def validate_pose(m: ResolvedJointMap, joints: np.ndarray, rig_name: str = "the 
     returns warnings."""
     sk = SMPLX22
     x = np.asarray(joints, np.float64).reshape(-1, sk.num_joints, 3)
+    x = x[np.isfinite(x).all(axis=(1, 2))]      # NaN poses are refused where they are read, with their frame
+    if not len(x):
+        return []
     j = sk.index
 
     def bone(name):

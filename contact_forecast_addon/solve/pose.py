@@ -49,8 +49,10 @@ def solve_forecast(context, prep, window, joints_units, contact_points_m, model_
     its DEF- bones and driven through its FK controls. With the contact cleanup, feet that would end
     up below `ground_points` (the sampled scene, world, scene units) are raised onto it."""
     plan, state = prep.plan, window.state
+    last_pose = plan.rig.extend_pose(state.pose)                          # with the tails the map reads
     # A Rigify rig's DEF- bones are posed by constraints: solve them as if keyed where they are.
-    last_basis = state.basis if prep.controls is None else bones.plain_basis(plan.rig, state.pose, plan.keyed)
+    last_basis = (plan.rig.extend_basis(state.basis) if prep.controls is None
+                  else bones.plain_basis(plan.rig, last_pose, plan.keyed))
     mpu = window.metres_per_unit
     past_units = window.joints / mpu
     blended = bones.blend_from_past(past_units, joints_units, settings.blend_frames)
@@ -64,8 +66,8 @@ def solve_forecast(context, prep, window, joints_units, contact_points_m, model_
         return out.reshape(points.shape)
 
     joints_arm = to_armature(keyed)
-    joints_last = prep.jmap.joints_from_heads(state.pose[:, :3, 3])
-    rots = bones.solve_rotations(plan, state.pose, joints_last, joints_arm)
+    joints_last = prep.jmap.joints_from_heads(last_pose[:, :3, 3])
+    rots = bones.solve_rotations(plan, last_pose, joints_last, joints_arm)
     basis, pose = bones.compose_pose(plan, last_basis, rots, joints_arm[:, 0])
     if settings.contact_cleanup:
         # distances in armature units (scene units over the object's scale) per metre
@@ -75,7 +77,7 @@ def solve_forecast(context, prep, window, joints_units, contact_points_m, model_
         for joint, _, _, _, effector in plan.limbs:
             pins.append(contact_pins(
                 contacts[:, joint, 3] > 0.5, points_arm[:, joint], ramp=3, split=0.05 * arm_units,
-                start=state.pose[effector, :3, 3], near=0.02 * arm_units))
+                start=last_pose[effector, :3, 3], near=0.02 * arm_units))
         rots = apply_contact_ik(plan, rots, pose, pins)
         basis, pose = bones.compose_pose(plan, last_basis, rots, joints_arm[:, 0])
         if ground_points is not None and len(ground_points):
@@ -85,11 +87,13 @@ def solve_forecast(context, prep, window, joints_units, contact_points_m, model_
         raise ForecastError(f"The forecast of armature {prep.obj.name!r} could not be solved into bone "
                             f"rotations (non-finite values): check the rig's scale and rest pose")
     if prep.controls is None:
-        return keyed, BoneKeys(plan.keyed, basis[:, plan.keyed], {plan.location_bone})
+        real = [b for b in plan.keyed if b < plan.rig.real_count]
+        return keyed, BoneKeys(real, basis[:, real], {plan.location_bone})
     controls = prep.controls
-    targets = rigify.tracker_targets(controls, pose, state.pose)
+    targets = rigify.tracker_targets(controls, pose, last_pose)
     frames = prep.frame + np.arange(1, prep.count + 1, dtype=np.float64)
-    control_basis, switches = rigify.drive_controls(context, prep.obj, prep.rig, controls, targets, state.basis,
+    control_basis, switches = rigify.drive_controls(context, prep.obj, prep.rig, controls, targets,
+                                                    prep.rig.extend_basis(state.basis),
                                                     prep.frame, frames)
     located = {b for b, moved in zip(controls.driven, controls.translated) if moved}
     properties = [(bone, prop, np.full(len(frames), rigify.FK), value)

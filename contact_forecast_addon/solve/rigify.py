@@ -140,7 +140,7 @@ def logical_rig(rig: RigArrays) -> RigArrays:
             p = int(rig.parents[p])
         if p != rig.parents[b]:
             parents[b], connected[b] = p, False
-    return RigArrays(names=rig.names, parents=parents, rest=rig.rest, connected=connected)
+    return RigArrays(names=rig.names, parents=parents, rest=rig.rest, connected=connected, real=rig.real)
 
 
 def tracker_targets(controls: RigifyControls, desired: np.ndarray, last_pose: np.ndarray) -> np.ndarray:
@@ -294,7 +294,7 @@ def drive_controls(context, obj, rig: RigArrays, controls: RigifyControls, targe
                 obj.update_tag()            # the switches are ID properties: re-run the drivers that read them
                 view_layer.update()
                 evaluated_obj = obj.evaluated_get(depsgraph)
-                evaluated = matrices(evaluated_obj.pose.bones, "matrix", len(rig.names))
+                evaluated = rig.extend_pose(matrices(evaluated_obj.pose.bones, "matrix", rig.real_count))
                 if carry is None:           # in FK, as the constraints' influences are now
                     carry = carry_weights(obj, evaluated_obj, rig, controls)
                 new, position_error, angle_error = control_step(controls, rig.parents, carry, targets[k],

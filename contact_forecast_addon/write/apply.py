@@ -54,12 +54,11 @@ def apply_forecast(armature, key_step: int = 1) -> int:
         curves[(path, int(index))] = (x[past], y[past], x[pick], y[pick], fc.evaluate(rec.frame))
     kept = user_keys.user_keys(obj)                  # keys the user set while the forecast was shown
     ownership.remove_forecast(obj)
-    ad = obj.animation_data
     if user is None:
         user = bpy.data.actions.new(f"{obj.name}Action")
         keying.assign_action(obj, user)
-        if len(ad.nla_tracks):                       # over NLA strips: no hold of the first key over the past
-            ad.action_extrapolation = 'HOLD_FORWARD'
+        if len(obj.animation_data.nla_tracks):       # over NLA strips: no hold of the first key over the past
+            obj.animation_data.action_extrapolation = 'HOLD_FORWARD'
     bag = keying.channelbag(obj, user)
     written = 0
     for (path, index), (px, py, x, y, at_frame) in curves.items():

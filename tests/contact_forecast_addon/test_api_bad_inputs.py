@@ -73,7 +73,7 @@ def test_bones_that_match_no_joint_map(blender, blender_scene, weights):
 def test_a_missing_bone_is_named(blender, blender_scene, weights):
     bpy = blender.bpy
     names = bs.mixamo_names()
-    names["left_foot"] = "mixamorig:LeftToes"
+    names["left_foot"] = "mixamorig:Bone.012"                # a name that says nothing: no toe is found
     rig = bs.build_rig(bpy, names=names)
     bs.key_walk(bpy, rig, names=names)
     bs.add_floor(bpy)

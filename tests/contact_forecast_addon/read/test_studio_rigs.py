@@ -12,7 +12,8 @@ import blender_scenes as bs
 # (clip, the family its names are found as, metres per file unit)
 CMU_BVH = [("05_06", "CMU BVH, MotionBuilder names", studio_rigs.CMU_UNIT),
            ("16_01", "CMU / Acclaim ASF names", studio_rigs.CMU_UNIT),
-           ("131_01", "CMU BVH, 3ds Max names", studio_rigs.CMU_UNIT)]
+           ("131_01", "CMU BVH, 3ds Max names", studio_rigs.CMU_UNIT),
+           ("08_01", "Daz / Poser names", 0.01)]          # no toe bones: the feet's tails (End Sites)
 # pelvis → neck: on these rigs spine1-3 are interpolated along the spine chain
 PRIMARY = [("pelvis", "neck"), ("left_hip", "left_knee"), ("left_knee", "left_ankle"), ("right_hip", "right_knee"),
            ("right_knee", "right_ankle"), ("left_shoulder", "left_elbow"), ("left_elbow", "left_wrist"),
@@ -31,11 +32,14 @@ def assert_keyed_rig_follows(blender, obj, result):
     from addon_source import addon_module
 
     sk = addon_module("rig.joint_maps").SMPLX22
+    past = blender.submodule("contact_forecast_addon.read.past")
+    rig = past.rig_arrays(obj)
     worst = root = 0.0
     for k, frame in enumerate(result.frames[::7]):
         bpy.context.scene.frame_set(int(frame))
         mw = np.array(obj.matrix_world)
-        heads = np.array([tuple(pb.head) for pb in obj.pose.bones]) @ mw[:3, :3].T + mw[:3, 3]
+        pose = rig.extend_pose(past.matrices(obj.pose.bones, "matrix", len(obj.pose.bones)))   # with leaf tails
+        heads = pose[:, :3, 3] @ mw[:3, :3].T + mw[:3, 3]
         got, want = jmap.joints_from_heads(heads), result.joints[7 * k]
         for p, c in PRIMARY:
             a = _angle(got[sk.index(c)] - got[sk.index(p)], want[sk.index(c)] - want[sk.index(p)])
@@ -57,7 +61,7 @@ def test_a_cmu_bvh_from_blenders_importer_is_recognised_and_forecasts(blender, b
     usable, line = api.describe_joint_map(obj)
     result = api.forecast(bpy.context, obj, settings=api.ForecastSettings(contact_cleanup=False))
 
-    assert usable and line.startswith(f"{family}: 19 joints mapped, 3 interpolated")
+    assert usable and line.startswith(f"{family}: 19 joints mapped, 3 interpolated"), line
     assert result.joint_map == family
     travel = np.linalg.norm(np.ptp(result.past_joints[:, 0], axis=0))
     assert travel > 0.05                                  # the real past was read, not a frozen pose

@@ -138,3 +138,27 @@ def test_left_and_right_swapped_over_the_past_is_refused_and_a_mirrored_object_i
     with pytest.raises(ForecastError, match="left and right look swapped: left_hip 'UpperLeg_L'"):
         jm.validate_pose(resolved, np.stack([mirrored] * 5), "'Hero'")
     assert jm.validate_pose(resolved, np.stack([mirrored] * 5), mirrored=True) == []
+
+
+def test_a_foot_without_a_toe_bone_ends_at_its_tail():
+    """A Daz BVH ends each leg at the foot (its End Site is the foot's tail): the toe is that tail."""
+    rig = family_rig("Daz / Poser names")
+    for side in ("left", "right"):
+        toe = forecast_rigs.JOINTS.index(f"{side}_foot")
+        rig.names[toe] = rig.names[forecast_rigs.JOINTS.index(f"{side}_ankle")] + "_end"
+    spec, found = jm.detect_joint_map(rig)
+    assert spec.name == "Daz / Poser names"
+    assert spec.joints["left_foot"] == "lFoot_end" and spec.joints["right_foot"] == "rFoot_end"
+
+
+def test_a_tail_is_posed_with_its_bone():
+    rest = np.tile(np.eye(4), (2, 1, 1))
+    rest[1, :3, 3] = [0, 0.3, 0]                         # the tail 0.3 along the bone
+    rig = RigArrays(["foot", "foot_end"], np.array([-1, 0]), rest, np.array([False, True]), real=1)
+    pose = np.eye(4)[None].copy()
+    pose[0, :3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]  # the foot turned 90° about x
+    pose[0, :3, 3] = [1, 2, 3]
+    full = rig.extend_pose(pose)
+    assert full.shape == (2, 4, 4)
+    assert np.allclose(full[1, :3, 3], [1, 2, 3.3])
+    assert np.allclose(rig.extend_basis(np.eye(4)[None])[1], np.eye(4))
