@@ -166,8 +166,9 @@ class Forecaster:
                        future_contacts: np.ndarray | None = None) -> Forecast:
         """past_joints [B, P, J, 3], scene_points [B, N, 3] → Forecast with [B, ...] arrays."""
         meta, sk = self.meta, self.skeleton
-        past_joints = np.asarray(past_joints, dtype=np.float32)
-        scene_points = np.asarray(scene_points, dtype=np.float32)
+        # float64 until the last observed root is subtracted: 10 km from the origin float32 spacing is 1 mm
+        past_joints = np.asarray(past_joints, dtype=np.float64)
+        scene_points = np.asarray(scene_points, dtype=np.float64)
         sk.check(past_joints.shape, "past joints")
         if past_joints.ndim != 4 or past_joints.shape[1] != meta.past:
             raise ValueError(f"past joints have shape {past_joints.shape}; expected "
@@ -181,14 +182,15 @@ class Forecaster:
         timings, warnings = {}, []
         dev = self.device
         b, n = past_joints.shape[0], scene_points.shape[1]
-        origin = past_joints[:, -1, sk.root].copy()                       # [B, 3]
-        past = torch.from_numpy(past_joints - origin[:, None, None]).to(dev)
+        origin = past_joints[:, -1, sk.root].copy()                       # [B, 3] float64
+        past = torch.from_numpy((past_joints - origin[:, None, None]).astype(np.float32)).to(dev)
         pose = to_model_pose(past, sk.root)
 
         t0 = time.perf_counter()
         if future_contacts is not None:
-            cont = torch.from_numpy(np.asarray(future_contacts, np.float32)).to(dev).clone()
-            cont[..., :3] -= torch.from_numpy(origin).to(dev)[:, None, None] * cont[..., 3:]
+            given = np.array(future_contacts, np.float64)
+            given[..., :3] -= origin[:, None, None] * given[..., 3:]
+            cont = torch.from_numpy(given.astype(np.float32)).to(dev)
             maps = torch.zeros(b, meta.future, sk.num_joints, n, device=dev)
         elif n == 0 or self.contact_net is None:
             if n == 0:
@@ -197,7 +199,7 @@ class Forecaster:
             cont = torch.zeros(b, meta.future, sk.num_joints, 4, device=dev)
             maps = torch.zeros(b, meta.future, sk.num_joints, n, device=dev)
         else:
-            pts = torch.from_numpy(scene_points - origin[:, None]).to(dev)
+            pts = torch.from_numpy((scene_points - origin[:, None]).astype(np.float32)).to(dev)
             net_pts = self._top_up(pts)
             past_maps = contact_maps(past, net_pts, meta.sigma)
             timings["contact_maps"] = time.perf_counter() - t0
@@ -211,14 +213,15 @@ class Forecaster:
         y, _ = self.motion_net(pose, cont if self.motion_net.config.use_contact else None)
         joints = from_model_pose(y, sk.root)                              # [B, T, J, 3]
         timings["motion_net"] = time.perf_counter() - t2
-        cont_world = cont.clone()
-        cont_world[..., :3] += torch.from_numpy(origin).to(dev)[:, None, None] * cont[..., 3:]
-        joints = joints.cpu().numpy() + origin[:, None, None]
-        joints = finish_forecast(joints, past_joints, sk, self.pose_gain, self.keep_lengths)
+        cont_world = cont.double().cpu().numpy()
+        cont_world[..., :3] += origin[:, None, None] * cont_world[..., 3:]
+        local = joints.cpu().numpy().astype(np.float64)
+        joints = finish_forecast(local, past_joints - origin[:, None, None], sk, self.pose_gain,
+                                 self.keep_lengths) + origin[:, None, None]
         return Forecast(
             joints=joints,
             contact_maps=maps.float().cpu().numpy(),
-            contact_points=cont_world.cpu().numpy(),
+            contact_points=cont_world,
             timings=timings, warnings=warnings)
 
     def _top_up(self, pts: torch.Tensor) -> torch.Tensor:

@@ -4,6 +4,10 @@ excluding the character's own meshes (bpy; the sampling math is in sampling.py).
 
 Objects are culled by their bounding boxes before any mesh data is read, so far-away geometry costs
 nothing; mesh data is read with `foreach_get` one object at a time, and instanced meshes are read once.
+Vertices are moved to the sampling centre in float64 before they become float32, so a shot 100 km from
+the origin samples as finely as one at it; NaN, infinite or absurdly far vertices (beyond FAR) are left
+out with their triangles (an object whose bounding box reaches that far is read, not culled) and the
+object is named.
 """
 from __future__ import annotations
 
@@ -15,15 +19,18 @@ import numpy as np
 from ..errors import ForecastError
 from .surface_sampler import SphereSurfaceSampler
 
+FAR = 1e10          # Blender units: a vertex further than this from the character is not geometry but a bad value
+
 
 @dataclass
 class SceneSample:
-    points: np.ndarray              # [N, 3] world space, Blender units
+    points: np.ndarray              # [N, 3] world space, Blender units (float64)
     objects: list                   # names of the objects points came from
     area: float                     # surface area inside the radius (square Blender units)
     candidates: int                 # visible mesh objects or instances considered (before culling)
     seconds: float = 0.0
     excluded: list = field(default_factory=list)   # the character's own objects that were left out
+    bad_vertices: list = field(default_factory=list)   # objects with NaN or infinite vertices (left out)
 
 
 def character_objects(armature) -> set:
@@ -47,7 +54,10 @@ def _collection_objects(collection) -> set:
 
 
 def _box_near(corners_local: np.ndarray, matrix: np.ndarray, center: np.ndarray, radius: float) -> bool:
+    """Whether the box may reach within `radius` of `center`; a box that is not finite may."""
     pts = corners_local @ matrix[:3, :3].T + matrix[:3, 3]
+    if not (np.abs(pts - center) < FAR).all():
+        return True
     lo, hi = pts.min(0), pts.max(0)
     gap = np.maximum(lo - center, 0) + np.maximum(center - hi, 0)
     return float(gap @ gap) <= radius * radius
@@ -86,9 +96,9 @@ def sample_scene(context, armature, center, radius: float, count: int, seed: int
     include = _collection_objects(include_collection) if include_collection is not None else None
     exclude = _collection_objects(exclude_collection)
     center = np.asarray(center, np.float64)
-    sampler = SphereSurfaceSampler(center, radius, count, np.random.default_rng(seed))
+    sampler = SphereSurfaceSampler(np.zeros(3), radius, count, np.random.default_rng(seed))   # about `center`
     cache: dict = {}
-    used, excluded, candidates = set(), set(), 0
+    used, excluded, bad, candidates = set(), set(), set(), 0
     for inst in depsgraph.object_instances:
         ob = inst.object
         if ob.type != 'MESH':
@@ -120,15 +130,20 @@ def sample_scene(context, armature, center, radius: float, count: int, seed: int
         co, tris = _mesh_arrays(mesh, cache if inst.is_instance else None)
         if not len(tris):
             continue
-        world = co @ matrix[:3, :3].T.astype(np.float32) + matrix[:3, 3].astype(np.float32)
+        local = (co @ matrix[:3, :3].T + (matrix[:3, 3] - center)).astype(np.float32)   # float64 first
         del co
+        finite = (np.abs(local) < FAR).all(axis=1)        # False for NaN too; Blender stores inf as FLT_MAX
+        if not finite.all():
+            bad.add(source.name)
+            tris = tris[finite[tris].all(axis=1)]
         before = sampler.area
-        sampler.add_mesh(world, tris)
-        del world, tris
+        sampler.add_mesh(local, tris)
+        del local, tris
         if sampler.area > before:
             used.add(owner.name if inst.is_instance else source.name)
-    return SceneSample(points=sampler.points(), objects=sorted(used), area=sampler.area,
-                       candidates=candidates, seconds=time.perf_counter() - t0, excluded=sorted(excluded))
+    return SceneSample(points=sampler.points().astype(np.float64) + center, objects=sorted(used), area=sampler.area,
+                       candidates=candidates, seconds=time.perf_counter() - t0, excluded=sorted(excluded),
+                       bad_vertices=sorted(bad))
 
 
 def require_scene(sample: SceneSample, armature, scene) -> None:

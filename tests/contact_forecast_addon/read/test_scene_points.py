@@ -36,7 +36,7 @@ def test_points_lie_on_the_surfaces_within_the_radius_and_never_on_the_character
     s = sample(blender, rig, centre, count=4000)
 
     pts = s.points
-    assert pts.shape == (4000, 3) and pts.dtype == np.float32
+    assert pts.shape == (4000, 3) and pts.dtype == np.float64          # world: exact far from the origin
     assert np.linalg.norm(pts - centre, axis=1).max() <= 2.5 + 1e-5
     on_floor = np.abs(pts[:, 2]) < 1e-5
     table = (np.abs(pts[:, 0] - 1.2) <= 0.5 + 1e-5) & (np.abs(pts[:, 1]) <= 0.3 + 1e-5) & (pts[:, 2] <= 0.75 + 1e-5)
