@@ -100,10 +100,7 @@ def forecast(context, armature, frame: int | None = None, settings: ForecastSett
                                            seed=settings.seed, include_collection=include,
                                            exclude_collection=exclude)
         scene_points.require_scene(sample, obj, context.scene)
-        if sample.bad_vertices:
-            prep.warnings.append(f"{', '.join(repr(n) for n in sample.bad_vertices)} "
-                                 f"{'has' if len(sample.bad_vertices) == 1 else 'have'} NaN, infinite or absurdly large "
-                                 f"vertex coordinates: those triangles were left out of the scene points")
+        prep.warnings.extend(scene_points.sample_warnings(sample))
         prep.timings["sample_scene"] = sample.seconds
         report(0.45, "Running the networks")
         distance = settings.contact_distance or meta.contact_distance

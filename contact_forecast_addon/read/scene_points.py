@@ -152,3 +152,13 @@ def require_scene(sample: SceneSample, armature, scene) -> None:
         raise ForecastError(
             f"Scene {scene.name!r} has no visible mesh other than the character {armature.name!r}'s own: "
             f"add a floor or the set around it (or choose an Include collection), so contacts can be forecast")
+
+
+def sample_warnings(sample: SceneSample) -> list[str]:
+    """What the user should know about the scene the points came from."""
+    if not sample.bad_vertices:
+        return []
+    names = ", ".join(repr(n) for n in sample.bad_vertices)
+    verb = "has" if len(sample.bad_vertices) == 1 else "have"
+    return [f"{names} {verb} NaN, infinite or absurdly large vertex coordinates: those triangles were left "
+            f"out of the scene points"]
