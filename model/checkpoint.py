@@ -9,6 +9,7 @@ JSON string under the header's "__metadata__".
 from __future__ import annotations
 
 import json
+import math
 import os
 import struct
 from dataclasses import dataclass, field
@@ -107,7 +108,54 @@ def _read_header(path: Path, data: bytes) -> tuple[dict, CheckpointMeta, int]:
     if meta.format_version > FORMAT_VERSION:
         raise fail(f"has format version {meta.format_version}; this version reads up to "
                    f"{FORMAT_VERSION}: update the extension")
+    problem = header_problem(meta)
+    if problem:
+        raise fail(problem)
     return header, meta, n
+
+
+# What a header may say, before anything is allocated from it: (name, low, high, whole number).
+HEADER_RANGES = (("fps", 1.0, 1000.0, False), ("past", 1, 600, True), ("future", 1, 600, True),
+                 ("sigma", 1e-4, 10.0, False), ("radius", 1e-3, 100.0, False), ("num_points", 1, 100_000, True),
+                 ("contact_distance", 0.0, 10.0, False))
+CONFIG_MAX = 4096          # any size in a network config (channels, hidden units, DCT terms, points)
+VOXEL_MAX = 128            # a voxel grid's resolution: 128³ cells per channel is already 2 M
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def header_problem(meta: CheckpointMeta) -> str:
+    """Why the header's values cannot be those of a network this code runs ("" when they can)."""
+    if meta.stage not in ("contact", "motion"):
+        return f"stage is {meta.stage!r}, not \"contact\" or \"motion\""
+    for name, low, high, whole in HEADER_RANGES:
+        v = getattr(meta, name)
+        if not _number(v) or not math.isfinite(v) or not low <= v <= high or (whole and v != int(v)):
+            kind = "a whole number" if whole else "a number"
+            return f"{name} is {v!r}; it must be {kind} from {low:g} to {high:g}"
+    if not isinstance(meta.config, dict):
+        return "config is not an object"
+
+    def sizes(value, path):
+        if isinstance(value, dict):
+            for k, v in value.items():
+                yield from sizes(v, f"{path}.{k}")
+        elif isinstance(value, (list, tuple)):
+            for i, v in enumerate(value):
+                yield from sizes(v, f"{path}[{i}]")
+        elif _number(value):
+            yield path, value
+    for path, v in sizes(meta.config, "config"):
+        if not math.isfinite(v) or not 0 <= v <= CONFIG_MAX:
+            return f"{path} is {v!r}; network sizes must lie from 0 to {CONFIG_MAX}"
+    for key, where in (("sa_blocks", 0), ("fp_blocks", 1)):
+        for i, block in enumerate(meta.config.get(key) or ()):
+            conv = block[where] if isinstance(block, (list, tuple)) and len(block) > where else None
+            if isinstance(conv, (list, tuple)) and len(conv) > 2 and _number(conv[2]) and conv[2] > VOXEL_MAX:
+                return f"config.{key}[{i}] has a voxel resolution of {conv[2]!r}; at most {VOXEL_MAX}"
+    return ""
 
 
 def _read_bytes(path: Path, limit: int | None = None) -> bytes:

@@ -128,6 +128,7 @@ class Forecaster:
         if motion_net.config.use_contact and contact_net is None:
             raise ValueError("the motion network needs contacts, but no contact network was given")
         self.eps = meta.contact.eps
+        self.files: dict = {}       # stage -> the checkpoint it came from (from_files), for messages
 
     @classmethod
     def from_files(cls, contact_path=None, motion_path=None, device: str = "auto",
@@ -148,7 +149,16 @@ class Forecaster:
                     raise CheckpointError(
                         f"checkpoint {contact_path}: {key} = {getattr(cmeta, key)} does not match "
                         f"{motion_path} ({getattr(meta, key)}); use two checkpoints of one training run")
-        return cls(contact, motion, meta, device=device, seed=seed, keep_lengths=keep_lengths, pose_gain=pose_gain)
+        out = cls(contact, motion, meta, device=device, seed=seed, keep_lengths=keep_lengths, pose_gain=pose_gain)
+        out.files = {"motion": motion_path, "contact": contact_path}
+        return out
+
+    def _require_finite(self, values: torch.Tensor, stage: str) -> None:
+        """Broken weights give NaN: refuse them rather than key NaN contacts or bones."""
+        if not bool(torch.isfinite(values).all()):
+            where = self.files.get(stage)
+            raise ValueError(f"the {stage} network{f' ({where})' if where else ''} gave NaN or infinite values: "
+                             f"its weights are broken; choose other weights")
 
     # -- the forecast ---------------------------------------------------------------------------
 
@@ -206,11 +216,13 @@ class Forecaster:
             t1 = time.perf_counter()
             torch.manual_seed(self.seed)
             fut = self.contact_net(pose, net_pts, past_maps, future_only=True)[..., :n]  # [B, T, J, N]
+            self._require_finite(fut, "contact")
             cont = contact_points(fut, pts, self.eps)
             maps = fut
             timings["contact_net"] = time.perf_counter() - t1
         t2 = time.perf_counter()
         y, _ = self.motion_net(pose, cont if self.motion_net.config.use_contact else None)
+        self._require_finite(y, "motion")
         joints = from_model_pose(y, sk.root)                              # [B, T, J, 3]
         timings["motion_net"] = time.perf_counter() - t2
         cont_world = cont.double().cpu().numpy()

@@ -48,6 +48,8 @@ def describe_joint_map(obj, choice: str = AUTO) -> tuple[bool, str]:
             m = resolve_joint_map(obj, choice)
         except ForecastError as e:
             _MAP_DESCRIPTIONS[key] = (False, str(e))
+        except Exception as e:      # the panel draws this on every redraw: it never raises
+            _MAP_DESCRIPTIONS[key] = (False, f"The joint map cannot be used: {e}")
         else:
             extra = f", {len(m.interpolated)} interpolated" if m.interpolated else ""
             _MAP_DESCRIPTIONS[key] = (True, f"{m.spec.name}: {len(m.bones)} joints mapped{extra}")

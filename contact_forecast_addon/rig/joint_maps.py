@@ -80,16 +80,22 @@ def _spec_from_json(data, path: str) -> JointMapSpec:
     bad = [j for j, b in data["joints"].items() if not isinstance(b, str) or not b]
     if bad:
         raise ForecastError(f"{where}: joints {', '.join(bad)} need a bone name (a non-empty string)")
-    prefix = data.get("prefix", "") or ""
+    kinds = {"prefix": (str, "a string (a regular expression)"), "id": (str, "a string"), "name": (str, "a string"),
+             "description": (str, "a string"), "rigify": (bool, "true or false"), "priority": (int, "a whole number")}
+    for key, (kind, what) in kinds.items():
+        value = data.get(key)
+        if value is not None and (not isinstance(value, kind) or (kind is int and isinstance(value, bool))):
+            raise ForecastError(f"{where}: \"{key}\" is {json.dumps(value)}; it must be {what}")
+    prefix = data.get("prefix") or ""
     try:
         re.compile(prefix)
     except re.error as e:
         raise ForecastError(f"{where}: \"prefix\" is not a valid regular expression ({e})") from None
     name = os.path.splitext(os.path.basename(path))[0]
-    return JointMapSpec(id=str(data.get("id", name)), name=str(data.get("name", name)),
+    return JointMapSpec(id=data.get("id") or name, name=data.get("name") or name,
                         joints=dict(data["joints"]), skeleton=skeleton, prefix=prefix,
-                        description=str(data.get("description", "")), rigify=bool(data.get("rigify", False)),
-                        priority=int(data.get("priority", 100)), path=path)
+                        description=data.get("description") or "", rigify=bool(data.get("rigify", False)),
+                        priority=data.get("priority", 100), path=path)
 
 
 def read_joint_map_file(path: str) -> JointMapSpec:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -79,6 +80,20 @@ def test_a_missing_bone_is_named(blender, blender_scene, weights):
     bs.add_floor(bpy)
     bpy.context.scene.frame_set(30)
     assert_refused(bpy, r"no bone for left_foot \('LeftToeBase'\)", armature=rig.name)
+
+
+@pytest.mark.parametrize("field, value, message", [("prefix", 123, r'"prefix" is 123; it must be a string'),
+                                                   ("priority", "high", r'"priority" is "high"; it must be a whole')])
+def test_a_joint_map_file_with_a_value_of_the_wrong_type(blender, shot, tmp_path, field, value, message):
+    """Before: TypeError / ValueError from forecast() and from the panel's draw() on every redraw."""
+    import json
+
+    data = {"skeleton": "smplx22", "joints": dict(bs.SMPLX_NAMES), field: value}
+    path = tmp_path / "map.json"
+    path.write_text(json.dumps(data))
+    assert_refused(blender.bpy, message, armature=shot.name, joint_map=str(path))
+    usable, line = blender.api.describe_joint_map(shot, str(path))
+    assert not usable and re.search(message, line)
 
 
 def test_a_joint_map_file_that_is_broken(blender, shot, tmp_path):

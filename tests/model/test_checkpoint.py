@@ -151,3 +151,34 @@ def test_a_contact_config_that_still_carries_sigma_loads():
     # Checkpoints written before ContactSpec (the shipped ones among them) keep sigma in the config too.
     config = ContactNetConfig.lite().to_dict() | {"sigma": 0.2}
     assert ContactNetConfig.from_dict(config) == ContactNetConfig.lite()
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"num_points": 10 ** 9}, r"num_points is 1000000000; it must be a whole number from 1 to 100000"),
+    ({"sigma": 0.0}, r"sigma is 0.0; it must be a number from 0.0001 to 10"),
+    ({"sigma": float("nan")}, r"sigma is nan"),
+    ({"past": 2.5}, r"past is 2.5; it must be a whole number"),
+    ({"config": {**MotionNetConfig().to_dict(), "nh_rnn": 200000}}, r"config.nh_rnn is 200000"),
+    ({"config": {**ContactNetConfig.lite().to_dict(), "sa_blocks": [[[32, 1, 4096], None]]}},
+     r"config.sa_blocks\[0\]\[0\]\[2\] is 4096|voxel resolution of 4096"),
+])
+def test_header_values_out_of_range_are_refused_before_anything_is_built(tmp_path, change, message):
+    """Before: num_points = 1e9 allocated until the process was killed; sigma = 0 raised
+    ZeroDivisionError; nh_rnn = 200000 asked for 480 GB."""
+    p = tmp_path / "bad.safetensors"
+    cfg = MotionNetConfig()
+    meta = CheckpointMeta(stage="motion", config=cfg.to_dict(), skeleton="smplx22")
+    save_checkpoint(p, MotionNet(cfg).state_dict(), meta)
+    raw = p.read_bytes()
+    n = int.from_bytes(raw[:8], "little")
+    import json
+    header = json.loads(raw[8:8 + n])
+    values = json.loads(header["__metadata__"]["contact_forecast"])
+    values.update(change)
+    header["__metadata__"]["contact_forecast"] = json.dumps(values)
+    head = json.dumps(header).encode()
+    head += b" " * (-len(head) % 8)
+    p.write_bytes(len(head).to_bytes(8, "little") + head + raw[8 + n:])
+    for read in (read_meta, read_checkpoint):
+        with pytest.raises(CheckpointError, match=f"{p.name}.*({message})"):
+            read(p)

@@ -162,3 +162,19 @@ def test_the_forecast_keeps_the_characters_bone_lengths_and_the_networks_directi
     d_raw, d_kept = raw[:, c] - raw[:, p], kept[:, c] - kept[:, p]
     cos = (d_raw * d_kept).sum(-1) / np.linalg.norm(d_raw, axis=-1) / np.linalg.norm(d_kept, axis=-1)
     assert np.allclose(cos, 1.0, atol=1e-5) and np.allclose(kept[:, 0], raw[:, 0], atol=1e-6)
+
+
+@pytest.mark.parametrize("stage", ["contact", "motion"])
+def test_weights_full_of_nan_are_refused_naming_their_file(tmp_path, nets, stage):
+    """Before: NaN contact weights gave a "successful" forecast with NaN contact maps, without a word."""
+    c, m = tmp_path / "c.safetensors", tmp_path / "m.safetensors"
+    states = {"contact": nets[0].state_dict(), "motion": nets[1].state_dict()}
+    states[stage] = {k: torch.full_like(v, float("nan")) if v.is_floating_point() else v
+                     for k, v in states[stage].items()}
+    save_checkpoint(c, states["contact"], _meta(nets[0].config, stage="contact"))
+    save_checkpoint(m, states["motion"], _meta(nets[1].config))
+    f = Forecaster.from_files(c, m, device="cpu")
+    past, pts = _inputs()
+    with pytest.raises(ValueError, match=rf"the {stage} network \(.*{'c' if stage == 'contact' else 'm'}"
+                                         rf"\.safetensors\) gave NaN or infinite values"):
+        f.forecast(past, pts)
