@@ -26,7 +26,7 @@ from .read import scene_points
 from .read.armature import armature_object, collection_named
 from .read.joint_map import describe_joint_map, resolve_joint_map
 from .read.shot import prepare_shot, read_shot_past
-from .settings import AUTO, ForecastSettings
+from .settings import AUTO, ForecastSettings, settings_problem
 from .write.apply import apply_forecast, objects_sharing_action
 from .write.contacts import preview_joint_index, show_contacts
 from .write.keys import key_forecast
@@ -62,8 +62,10 @@ class ForecastResult:
 
 
 def _frames_to_key(settings: ForecastSettings, available: int) -> int:
-    if settings.frames < 0:
-        raise ForecastError(f"The number of frames to key must be positive (got {settings.frames})")
+    """How many frames to key; refuses settings out of their range first (settings.py)."""
+    problem = settings_problem(settings)
+    if problem:
+        raise ForecastError(f"The forecast settings cannot be used: {problem}")
     return min(settings.frames or available, available)
 
 
@@ -82,8 +84,6 @@ def forecast(context, armature, frame: int | None = None, settings: ForecastSett
     prep = prepare_shot(context, armature, frame, settings.joint_map, _frames_to_key(settings, meta.future),
                         meta.fps)
     obj = prep.obj
-    if settings.contact_distance < 0:
-        raise ForecastError(f"The contact distance must be positive (got {settings.contact_distance:g} m)")
     preview_joint = preview_joint_index(settings)
     include = collection_named(settings.include_collection, "include")
     exclude = collection_named(settings.exclude_collection, "exclude")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import numbers
 from dataclasses import dataclass
 
 AUTO = "AUTO"
@@ -98,6 +99,24 @@ def _dataclass():
 
 
 ForecastSettings = _dataclass()
+
+
+def settings_problem(values) -> str:
+    """What is wrong with a ForecastSettings' values, as a sentence ("" when nothing): each number of
+    the right kind, finite and within its range."""
+    for s in SETTINGS:
+        value = getattr(values, s.name)
+        if s.kind in (int, float):
+            ok_kind = isinstance(value, numbers.Real) and not isinstance(value, bool)
+            if s.kind is int:
+                ok_kind = ok_kind and float(value) == int(value)
+            if not ok_kind or value != value or value in (float("inf"), float("-inf")):
+                return f"{s.label} must be a finite {'whole ' if s.kind is int else ''}number (got {value!r})"
+            if (s.minimum is not None and value < s.minimum) or (s.maximum is not None and value > s.maximum):
+                return f"{s.label} must be from {s.minimum:g} to {s.maximum:g} (got {value!r})"
+        elif not isinstance(value, s.kind):
+            return f"{s.label} must be {'true or false' if s.kind is bool else 'a string'} (got {value!r})"
+    return ""
 
 
 # -- Blender properties ----------------------------------------------------------------------------------------

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import glob
 import importlib.util
+import math
 import os
 import re
 import sys
@@ -85,8 +86,8 @@ def _positive(kind):
             value = kind(text)
         except ValueError:
             value = 0
-        if value <= 0:
-            raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
+        if not 0 < value < math.inf:    # NaN fails this too
+            raise argparse.ArgumentTypeError(f"{text!r} must be a positive, finite number")
         return value
     return parse_positive
 

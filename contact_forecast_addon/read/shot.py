@@ -72,9 +72,13 @@ def read_shot_past(context, prep: Shot, past: int, model_fps: float) -> past_rea
         prep.warnings.append(
             f"the past window reaches {window.padded} frames (at {model_fps:g} fps) before the scene's first frame "
             f"({context.scene.frame_start}); they were padded with the pose at that frame")
-    if looks_stepped(window.joints):
+    if looks_stepped(window.joints[window.padded:]):        # the padding holds one pose: not stepped keys
         prep.warnings.append("the past motion looks stepped (held poses and jumps, as with constant "
                              "interpolation); the forecast expects smooth motion: use Bézier or linear keys")
+    last = prep.frame + prep.count
+    if last > context.scene.frame_end:
+        prep.warnings.append(f"the forecast's keys run to frame {last}, past the scene's end frame "
+                             f"({context.scene.frame_end}): raise the end frame to see all of it")
     height = body_height(window.joints[-1])
     if not 1.2 <= height <= 2.3:
         prep.warnings.append(

@@ -255,3 +255,26 @@ except RuntimeError as e:
     assert result["status"].startswith("PyTorch: not found")
     assert "PyTorch is not installed in Blender's Python" in result["error"]
     assert "Install PyTorch" in result["error"]
+
+
+@pytest.mark.parametrize("change, message", [({"blend_frames": -5}, r"Blend Frames must be from 0 to 60 \(got -5\)"),
+                                             ({"contact_distance": float("nan")},
+                                              r"Contact Distance must be a finite number \(got nan\)")])
+def test_settings_out_of_range_are_refused_by_the_api(blender, shot, change, message):
+    """Before: the API took blend_frames = -5, and contact_distance = nan gave 0 contacts without a word."""
+    api = blender.api
+    before = state(blender.bpy)
+    with pytest.raises(api.ForecastError, match=message):
+        api.forecast(blender.bpy.context, shot, settings=api.ForecastSettings(**change))
+    assert state(blender.bpy) == before
+
+
+def test_a_padded_past_is_not_called_stepped_and_keys_past_the_end_are_reported(blender, shot):
+    """Before: a forecast at frame 15 also warned "looks stepped"; keys past the scene's end, nothing."""
+    bpy, api = blender.bpy, blender.api
+    bpy.context.scene.frame_end = 40
+    bpy.context.scene.frame_set(15)
+    result = api.forecast(bpy.context, shot)
+    assert any("padded" in w for w in result.warnings)
+    assert not any("stepped" in w for w in result.warnings)
+    assert any("run to frame 75, past the scene's end frame (40)" in w for w in result.warnings)

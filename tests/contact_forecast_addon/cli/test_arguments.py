@@ -72,7 +72,9 @@ def test_forecast_options_come_from_the_settings_table_and_only_those_given_are_
     (["shots/walk.blend", "--engine", "CYCLES"], "only apply with --render"),
     (["shots/walk.blend", "--frames", "forecast"], "--frames only apply with --render"),
     (["shots/walk.blend", "--render", "--frames", "90-60"], "low to high"),
-    (["shots/walk.blend", "--jobs", "0"], "must be a positive number"),
+    (["shots/walk.blend", "--jobs", "0"], "must be a positive, finite number"),
+    (["shots/walk.blend", "--timeout", "inf"], "'inf' must be a positive, finite number"),   # before: a traceback
+    (["shots/walk.blend", "--timeout", "nan"], "'nan' must be a positive, finite number"),   # and exit 1
     (["shots/walk.blend", "--forecast-frames", "-1"], "--forecast-frames"),
     (["shots/walk.blend", "--contact-weights", "missing.safetensors"], "--contact-weights missing.safetensors: "
                                                                        "no such file"),
