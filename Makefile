@@ -78,7 +78,11 @@ batch: $(STAMP)
 # points (its items found once, runs/lite/motion_windows.pt) and its w/o-contact ablation with the
 # identical recipe, side by side, one thread each; then each one's pose gain chosen on the CMU
 # validation split (model/calibrate.py). Every stage resumes from its last checkpoint, so running
-# `make train` again continues it. The shipped weights are still those of the previous recipe
+# `make train` again continues it; runs/lite/wall.txt gets each stage's wall time. Measured per step
+# here (2 cores, nothing else running): stage 1 about 5.5 s (600 + 150 steps: ~70 min), stage 1's
+# contact points for stage 2 about 0.17 s a window at one thread (stride 30: ~45 min, beside the
+# ablation), stage 2 about 2.7 min an epoch at one thread: ~2 h 15 min in all, under the 150-minute
+# budget, not yet timed end to end. The shipped weights are still those of the previous recipe
 # (synthetic world alone; model/weights/MODEL_CARD.md) until this one has run.
 DATA ?= data/synthetic
 CMU ?= ../shared/data/cmu
