@@ -27,8 +27,9 @@ class RigArrays:
         n = self.real_count
         if n == len(self.names):
             return pose
-        tails = [pose[..., int(self.parents[v]), :, :] @ self.rest_relative(v) for v in range(n, len(self.names))]
-        return np.concatenate([pose, np.stack(tails, axis=-3)], axis=-3)
+        parents = self.parents[n:]
+        offsets = np.linalg.solve(self.rest[parents], self.rest[n:])        # rest[parent]⁻¹ @ rest[tail]
+        return np.concatenate([pose, pose[..., parents, :, :] @ offsets], axis=-3)
 
     def extend_basis(self, basis: np.ndarray) -> np.ndarray:
         """Local matrices [..., real, 4, 4] → with the tails' (identity) [..., B, 4, 4]."""
