@@ -5,9 +5,11 @@ leading `Bip01` dropped). Its side is a word (`L`, `Left`, `l_`, `.R`, `_r`) or 
 before a part word (`lThigh`, `lfemur`, `LHipJoint`); its part is the words that remain, joined:
 `UpLeg`/`Thigh`/`UpperLeg`/`femur` mean the hip joint, `Leg`/`Shin`/`Calf`/`LowerLeg`/`tibia` the knee,
 and so on (PARTS). Where several bones mean one joint the stronger word wins (`wrist` over `hand`),
-then the bone nearest the root (`Neck` before `Neck1`, `lowerneck` before `upperneck`). `Shoulder` is
-the collar on a side that also has an upper-arm word (Mixamo, Unity) and the upper arm on a side that
-has a collar word (`LeftCollar`, `LeftShoulder`). The family is named from the words found.
+then the bone nearest the root (`Neck` before `Neck1`, `lowerneck` before `upperneck`). A limb name
+with no side (`Thigh`, `Thigh.001`) takes the side its rest head lies on (+X is the character's left in
+Blender). `Shoulder` is the collar on a side that also has an upper-arm word (Mixamo, Unity) and the
+upper arm on a side that has a collar word (`LeftCollar`, `LeftShoulder`). The family is named from
+the words found.
 """
 from __future__ import annotations
 
@@ -82,7 +84,12 @@ def _family(parts: set[str]) -> str:
 def detect_by_meaning(rig: RigArrays) -> tuple[str, dict[str, str]]:
     """(family, {model joint: bone name}) read from what the rig's bone names mean."""
     depth = np.array([len(rig.ancestors(b)) for b in range(len(rig.names))])
-    parsed = [name_words(n) for n in rig.names]
+    parsed = []
+    for b, (side, part) in enumerate(name_words(n) for n in rig.names):
+        limb = (part in SIDED_PARTS or part == "shoulder") and part not in CENTRE_PARTS
+        if side is None and limb and abs(rig.heads[b][0]) > 0.01:     # no side in the name: where it is
+            side = "left" if rig.heads[b][0] > 0 else "right"
+        parsed.append((side, part))
     candidates: dict[str, list] = {}
     collar_word = {s for s, p in parsed if s and SIDED_PARTS.get(p, ("",))[0] == "collar"}
     for b, (side, part) in enumerate(parsed):

@@ -162,3 +162,15 @@ def test_a_tail_is_posed_with_its_bone():
     assert full.shape == (2, 4, 4)
     assert np.allclose(full[1, :3, 3], [1, 2, 3.3])
     assert np.allclose(rig.extend_basis(np.eye(4)[None])[1], np.eye(4))
+
+
+def test_limb_names_without_a_side_take_the_side_their_bone_lies_on():
+    """Blender names a mirrored copy `Thigh.001`: the side comes from where the bone is (+X left)."""
+    rig = family_rig("Unity humanoid names")
+    for j, n in zip(forecast_rigs.JOINTS, list(rig.names)):
+        if j.startswith(("left_", "right_")):
+            base = n.rsplit("_", 1)[0]
+            rig.names[forecast_rigs.JOINTS.index(j)] = base if j.startswith("left_") else base + ".001"
+    _, joints = bn.detect_by_meaning(rig)
+    assert joints["left_hip"] == "UpperLeg" and joints["right_hip"] == "UpperLeg.001"
+    assert joints["right_wrist"] == "Hand.001" and joints["left_collar"] == "Shoulder"
