@@ -119,11 +119,22 @@ def ensure_fcurve(bag, data_path: str, index: int, group: str):
 
 # -- bulk key editing ----------------------------------------------------------------------------------
 
-def key_frames(fc) -> np.ndarray:
-    n = len(fc.keyframe_points)
-    co = np.empty(2 * n, np.float64)
+def key_points(fc) -> tuple[np.ndarray, np.ndarray]:
+    """A curve's key frames and values, two float64 arrays in one bulk read (empty for no curve)."""
+    if fc is None:
+        return np.zeros(0), np.zeros(0)
+    co = np.empty(2 * len(fc.keyframe_points), np.float64)
     fc.keyframe_points.foreach_get("co", co)
-    return co[0::2]
+    return co[0::2], co[1::2]
+
+
+def key_frames(fc) -> np.ndarray:
+    return key_points(fc)[0]
+
+
+def bone_group(data_path: str) -> str:
+    """The channel group a curve is filed under: the bone's name for `pose.bones["…"]…`, else none."""
+    return data_path.split('"')[1] if data_path.startswith("pose.bones[") else ""
 
 
 def _bezier_split(p0, p1, p2, p3, frame):

@@ -13,16 +13,6 @@ import numpy as np
 
 from . import keying, ownership
 
-_EMPTY = np.zeros(0)
-
-
-def _keys(fc) -> tuple[np.ndarray, np.ndarray]:
-    if fc is None:
-        return _EMPTY, _EMPTY
-    co = np.empty(2 * len(fc.keyframe_points))
-    fc.keyframe_points.foreach_get("co", co)
-    return co[0::2], co[1::2]
-
 
 def _held(x, y, ux, uy) -> np.ndarray:
     """Which keys (x, y) the curve with keys (ux, uy) holds, at the same frame with the same value."""
@@ -48,9 +38,9 @@ def user_keys(obj) -> list[tuple[str, int, float, float, str]]:
             if len(written) >= (i + 1) * count}
     found = []
     for fc in source.fcurves if source is not None else ():
-        x, y = _keys(fc)
+        x, y = keying.key_points(fc)
         ufc = keying.find_fcurve(user, fc.data_path, fc.array_index)
-        ours = _held(x, y, *_keys(ufc))
+        ours = _held(x, y, *keying.key_points(ufc))
         channel = f"{fc.data_path}|{fc.array_index}"
         if channel in (rec.baked or ()):
             ours |= x <= rec.frame + 1e-6              # the NLA strips' past the forecast copied in
@@ -99,8 +89,7 @@ def keep_user_keys(obj) -> int:
 def put_keys(bag, found) -> None:
     """Insert `user_keys`' keys into a channel container, replacing keys at the same frames."""
     for path, index, frame, value, interpolation in found:
-        group = path.split('"')[1] if path.startswith("pose.bones[") else ""
-        fc = keying.ensure_fcurve(bag, path, index, group)
+        fc = keying.ensure_fcurve(bag, path, index, keying.bone_group(path))
         kp = fc.keyframe_points.insert(frame, value, options={'FAST'})   # a key at the frame is replaced
         if kp is not None:
             kp.interpolation = interpolation

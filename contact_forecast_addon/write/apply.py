@@ -45,9 +45,7 @@ def apply_forecast(armature, key_step: int = 1) -> int:
         fc = keying.find_fcurve(source, path, int(index))
         if fc is None:
             continue
-        co = np.empty(2 * len(fc.keyframe_points))
-        fc.keyframe_points.foreach_get("co", co)
-        x, y = co[0::2], co[1::2]
+        x, y = keying.key_points(fc)
         pick = (x > rec.frame + 1e-6) & (x <= rec.end + 1e-6)
         pick &= (np.abs((x - rec.frame) % key_step) < 1e-6) | (np.abs(x - rec.end) < 1e-6)
         past = x <= rec.frame + 1e-6 if entry in (rec.baked or ()) else np.zeros(len(x), bool)
@@ -62,8 +60,7 @@ def apply_forecast(armature, key_step: int = 1) -> int:
     bag = keying.channelbag(obj, user)
     written = 0
     for (path, index), (px, py, x, y, at_frame) in curves.items():
-        group = path.split('"')[1] if path.startswith("pose.bones[") else ""
-        fc = keying.ensure_fcurve(bag, path, index, group)
+        fc = keying.ensure_fcurve(bag, path, index, keying.bone_group(path))
         if len(fc.keyframe_points) == 0 and len(px):
             keying.add_keys(fc, px, py, interpolation='LINEAR')   # the NLA strips' past, as it was shown
         elif len(fc.keyframe_points) == 0:
