@@ -3,23 +3,25 @@ mesh objects (modifiers applied, instances included) within a radius of the char
 excluding the character's own meshes (bpy; the sampling math is in sampling.py).
 
 Objects are culled by their bounding boxes before any mesh data is read, so far-away geometry costs
-nothing; mesh data is read with `foreach_get` one object at a time, and instanced meshes are read once.
-Vertices are moved to the sampling centre in float64 before they become float32, so a shot 100 km from
-the origin samples as finely as one at it; NaN, infinite or absurdly far vertices (beyond FAR) are left
-out with their triangles (an object whose bounding box reaches that far is read, not culled) and the
-object is named.
+nothing. Each evaluated mesh is read once into an area table (mesh_tables.py), kept while that mesh is
+unchanged and shared by its instances and linked duplicates; a forecast then costs what is near the
+character: blocks of triangles culled by their boxes, points drawn by area over the rest, and only the
+drawn triangles' vertices read. Points are placed relative to the sampling centre in float64, so a shot
+100 km from the origin samples as finely as one at it; NaN, infinite or absurdly far vertices (beyond
+FAR) are left out with their triangles (an object whose bounding box reaches that far is read, not
+culled) and the object is named.
 """
 from __future__ import annotations
 
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import ForecastError
+from .mesh_tables import FAR, MeshTable, Placement, build_table, draw_points, exact_triangles, near_blocks
 from .surface_sampler import SphereSurfaceSampler
-
-FAR = 1e10          # Blender units: a vertex further than this from the character is not geometry but a bad value
 
 
 @dataclass
@@ -63,21 +65,44 @@ def _box_near(corners_local: np.ndarray, matrix: np.ndarray, center: np.ndarray,
     return float(gap @ gap) <= radius * radius
 
 
-def _mesh_arrays(mesh, cache: dict | None):
-    """Vertices [V, 3] and triangles [F, 3] of an evaluated mesh; kept in `cache` (for instanced
-    meshes, read once however often they are instanced)."""
-    key = mesh.as_pointer()
-    if cache is not None and key in cache:
-        return cache[key]
-    co = np.empty(len(mesh.vertices) * 3, np.float32)
-    mesh.vertices.foreach_get("co", co)
-    tris = mesh.loop_triangles
-    idx = np.empty(len(tris) * 3, np.int32)
-    tris.foreach_get("vertices", idx)
-    arrays = (co.reshape(-1, 3), idx.reshape(-1, 3))
-    if cache is not None:
-        cache[key] = arrays
-    return arrays
+_TABLES: OrderedDict = OrderedDict()      # mesh key -> [MeshTable, the sampling that last used it]
+TABLE_BUDGET = 1 << 30                  # bytes of tables kept between forecasts
+TABLE_IDLE = 8                          # samplings a table is kept unused (a file closed, a mesh deleted)
+_SAMPLINGS = [0]
+
+
+def _table_key(mesh) -> tuple:
+    """Which evaluated mesh this is, without reading its vertices: Blender gives an evaluated mesh a new
+    session id whenever its geometry is evaluated again (an edit, a modifier change), and keeps it
+    while only frames or transforms change (measured on 4.2-5.0); sizes and a few vertices guard the rest."""
+    n = len(mesh.vertices)
+    probe = tuple(tuple(mesh.vertices[i].co) for i in range(0, n, max(1, n // 7))) if n else ()
+    return mesh.as_pointer(), mesh.session_uid, n, len(mesh.loop_triangles), probe
+
+
+def mesh_table(mesh) -> MeshTable:
+    """The area table of an evaluated mesh, built on first use and kept while the mesh is unchanged."""
+    key = _table_key(mesh)
+    entry = _TABLES.get(key)
+    if entry is None:
+        co = np.empty(len(mesh.vertices) * 3, np.float32)
+        mesh.vertices.foreach_get("co", co)
+        idx = np.empty(len(mesh.loop_triangles) * 3, np.int32)
+        mesh.loop_triangles.foreach_get("vertices", idx)
+        entry = _TABLES[key] = [build_table(co.reshape(-1, 3), idx.reshape(-1, 3)), 0]
+        del co, idx
+    entry[1] = _SAMPLINGS[0]
+    _TABLES.move_to_end(key)
+    return entry[0]
+
+
+def _drop_idle_tables() -> None:
+    """Tables unused for TABLE_IDLE samplings go, then the least recently used while over budget."""
+    for key in [k for k, (_, last) in _TABLES.items() if last < _SAMPLINGS[0] - TABLE_IDLE]:
+        del _TABLES[key]
+    total = sum(table.nbytes for table, _ in _TABLES.values())
+    while len(_TABLES) > 1 and total > TABLE_BUDGET:
+        total -= _TABLES.popitem(last=False)[1][0].nbytes
 
 
 def sample_scene(context, armature, center, radius: float, count: int, seed: int = 0,
@@ -90,14 +115,16 @@ def sample_scene(context, armature, center, radius: float, count: int, seed: int
     from ..blender_data import ownership
 
     t0 = time.perf_counter()
+    _SAMPLINGS[0] += 1
     depsgraph = context.evaluated_depsgraph_get()
     view_layer = context.view_layer
     own = character_objects(armature)
     include = _collection_objects(include_collection) if include_collection is not None else None
     exclude = _collection_objects(exclude_collection)
     center = np.asarray(center, np.float64)
-    sampler = SphereSurfaceSampler(np.zeros(3), radius, count, np.random.default_rng(seed))   # about `center`
-    cache: dict = {}
+    rng = np.random.default_rng(seed)
+    sampler = SphereSurfaceSampler(np.zeros(3), radius, count, rng)      # about `center`
+    drawn_places, drawn_blocks = [], []
     used, excluded, bad, candidates = set(), set(), set(), 0
     for inst in depsgraph.object_instances:
         ob = inst.object
@@ -127,20 +154,27 @@ def sample_scene(context, armature, center, radius: float, count: int, seed: int
         mesh = ob.data
         if mesh is None or len(mesh.polygons) == 0:
             continue
-        co, tris = _mesh_arrays(mesh, cache if inst.is_instance else None)
-        if not len(tris):
-            continue
-        local = (co @ matrix[:3, :3].T + (matrix[:3, 3] - center)).astype(np.float32)   # float64 first
-        del co
-        finite = (np.abs(local) < FAR).all(axis=1)        # False for NaN too; Blender stores inf as FLT_MAX
-        if not finite.all():
+        table = mesh_table(mesh)
+        if table.bad:
             bad.add(source.name)
-            tris = tris[finite[tris].all(axis=1)]
-        before = sampler.area
-        sampler.add_mesh(local, tris)
-        del local, tris
-        if sampler.area > before:
-            used.add(owner.name if inst.is_instance else source.name)
+        if abs(np.linalg.det(matrix[:3, :3])) < 1e-30:
+            continue                    # scaled flat to nothing: no area
+        place = Placement(table, matrix[:3, :3], matrix[:3, 3] - center,  # float64 before any float32
+                          owner.name if inst.is_instance else source.name)
+        drawn, exact = near_blocks(place, radius)
+        if len(exact):
+            before = sampler.area
+            sampler.add_corners(*exact_triangles(place, exact))
+            if sampler.area > before:
+                used.add(place.name)
+        if len(drawn):
+            drawn_places.append(place)
+            drawn_blocks.append(drawn)
+    if drawn_places:
+        points, area, came_from = draw_points(drawn_places, drawn_blocks, radius, count, rng)
+        sampler.add_points(points, area)
+        used.update(drawn_places[i].name for i in came_from)
+    _drop_idle_tables()
     return SceneSample(points=sampler.points().astype(np.float64) + center, objects=sorted(used), area=sampler.area,
                        candidates=candidates, seconds=time.perf_counter() - t0, excluded=sorted(excluded),
                        bad_vertices=sorted(bad))

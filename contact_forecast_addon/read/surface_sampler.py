@@ -35,6 +35,16 @@ class SphereSurfaceSampler:
             tri = triangles[s:s + CHUNK_TRIANGLES]
             self._add_chunk(vertices[tri[:, 0]], vertices[tri[:, 1]], vertices[tri[:, 2]])
 
+    def add_corners(self, v0: np.ndarray, v1: np.ndarray, v2: np.ndarray) -> None:
+        """Triangles given by their corners [F, 3] each (world space)."""
+        for s in range(0, len(v0), CHUNK_TRIANGLES):
+            self._add_chunk(v0[s:s + CHUNK_TRIANGLES], v1[s:s + CHUNK_TRIANGLES], v2[s:s + CHUNK_TRIANGLES])
+
+    def add_points(self, points: np.ndarray, area: float) -> None:
+        """Points [K, 3] already drawn uniformly on surfaces of `area` inside the sphere."""
+        if len(points) and area > 0:
+            self._chunks.append((np.asarray(points, np.float64)[: self.count], float(area)))
+
     def _add_chunk(self, v0, v1, v2) -> None:
         c, r = self.center, self.radius
         lo = np.minimum(np.minimum(v0, v1), v2)

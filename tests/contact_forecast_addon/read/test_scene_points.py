@@ -142,3 +142,51 @@ def test_an_empty_neighbourhood_gives_no_points(blender, blender_scene):
     far.location = (30, 0, 0)
     s = sample(blender, rig, (0, 0, 0.95))
     assert s.points.shape == (0, 3) and s.candidates == 1 and s.objects == []
+
+
+def test_fine_and_coarse_meshes_get_points_by_their_area(blender, blender_scene):
+    bpy = blender.bpy
+    rig = bs.build_rig(bpy)
+    fine = bs.add_floor(bpy, size=1.0, name="Fine", subdivisions=80)          # 13,122 triangles
+    fine.location = (-0.6, 0.0, 0.0)
+    coarse = bs.add_floor(bpy, size=1.0, name="Coarse")                        # 2 triangles
+    coarse.location = (0.6, 0.0, 0.0)
+    s = sample(blender, rig, (0.0, 0.0, 0.5), count=8000)
+    assert sorted(s.objects) == ["Coarse", "Fine"] and s.area == pytest.approx(2.0, rel=1e-4)
+    share = np.mean(s.points[:, 0] < 0)
+    assert share == pytest.approx(0.5, abs=3 * np.sqrt(0.25 / 8000) + 0.005)
+
+
+def test_an_edited_mesh_is_sampled_as_it_is_now(blender, blender_scene):
+    bpy = blender.bpy
+    rig = bs.build_rig(bpy)
+    floor = bs.add_floor(bpy, size=4.0, subdivisions=40)
+    assert np.allclose(sample(blender, rig, (0, 0, 0.5)).points[:, 2], 0.0, atol=1e-6)
+    co = np.empty(3 * len(floor.data.vertices), np.float32)
+    floor.data.vertices.foreach_get("co", co)
+    co[2::3] += 0.3
+    floor.data.vertices.foreach_set("co", co)
+    floor.data.update()
+    assert np.allclose(sample(blender, rig, (0, 0, 0.5)).points[:, 2], 0.3, atol=1e-6)
+    floor.data.vertices[0].co.z = 0.25                   # one vertex, the corner far outside the sphere
+    floor.data.update()
+    assert np.allclose(sample(blender, rig, (0, 0, 0.5)).points[:, 2], 0.3, atol=1e-6)
+    wave = floor.modifiers.new("Displace", 'DISPLACE')
+    wave.strength, wave.mid_level = 0.2, 0.0                              # no texture: all moved up by 0.2
+    assert np.allclose(sample(blender, rig, (0, 0, 0.5)).points[:, 2], 0.5, atol=1e-5)
+
+
+def test_linked_duplicates_are_sampled_where_each_one_is(blender, blender_scene):
+    bpy = blender.bpy
+    rig = bs.build_rig(bpy)
+    first = bs.add_box(bpy, "Crate", (0.0, 0.0, 0.0), (0.2, 0.2, 0.2))
+    for i in range(1, 12):
+        copy = first.copy()                              # shares the mesh, as Alt+D does
+        copy.location = (np.cos(i) * 1.5, np.sin(i) * 1.5, 0.5)
+        bpy.context.scene.collection.objects.link(copy)
+    s = sample(blender, rig, (0, 0, 0.5), count=6000)
+    assert len(s.objects) == 12 and s.area == pytest.approx(12 * 0.24, rel=0.01)
+    for ob in bpy.data.objects:
+        if ob.type == 'MESH' and ob.data == first.data:
+            near = np.abs(s.points - np.array(ob.location)).max(axis=1) <= 0.1 + 1e-5
+            assert near.sum() > 300, ob.name
