@@ -2,7 +2,8 @@
 
 The file layout is safetensors' (an 8-byte little-endian header length, a JSON header naming each
 tensor's dtype, shape and byte range, then the raw little-endian bytes), read here with numpy and
-json only, so loading needs nothing inside Blender beyond torch and numpy and never unpickles.
+json only, so loading needs nothing inside Blender beyond numpy (`read_arrays`; `read_checkpoint` gives
+torch tensors) and never unpickles.
 Our metadata (format version, which stage, config, skeleton, fps, P, T, sigma, radius, N) is one
 JSON string under the header's "__metadata__".
 """
@@ -176,17 +177,17 @@ def read_meta(path: str | os.PathLike) -> CheckpointMeta:
     return _read_header(path, head)[1]
 
 
-def read_checkpoint(path: str | os.PathLike) -> tuple[dict, CheckpointMeta]:
-    """Read tensors (torch, name -> tensor) and metadata, checking the layout; raise
-    CheckpointError naming the file."""
-    import torch
+def read_arrays(path: str | os.PathLike) -> tuple[dict, CheckpointMeta]:
+    """Read arrays (numpy, name -> array, native byte order) and metadata, checking the layout;
+    raise CheckpointError naming the file. Needs no torch."""
     path = Path(path)
+
     def fail(why: str) -> CheckpointError:
         return CheckpointError(f"checkpoint {path}: {why}")
     data = _read_bytes(path)
     header, meta, n = _read_header(path, data)
     body = memoryview(data)[8 + n:]
-    tensors = {}
+    arrays = {}
     for name, info in header.items():
         try:
             dtype = np.dtype(_DTYPES[info["dtype"]]).newbyteorder("<")
@@ -199,9 +200,15 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, CheckpointMeta]:
         count = int(np.prod(shape)) if shape else 1
         if count * dtype.itemsize != end - start:
             raise fail(f"tensor {name!r}: shape {list(shape)} does not match its byte range")
-        arr = np.frombuffer(body[start:end], dtype=dtype).reshape(shape).astype(dtype.newbyteorder("="))
-        tensors[name] = torch.from_numpy(arr.copy())
-    return tensors, meta
+        arrays[name] = np.frombuffer(body[start:end], dtype=dtype).reshape(shape).astype(dtype.newbyteorder("="))
+    return arrays, meta
+
+
+def read_checkpoint(path: str | os.PathLike) -> tuple[dict, CheckpointMeta]:
+    """`read_arrays` as torch tensors (name -> tensor) and metadata."""
+    import torch
+    arrays, meta = read_arrays(path)
+    return {name: torch.from_numpy(arr) for name, arr in arrays.items()}, meta
 
 
 def load_state(module, tensors: dict, path) -> None:

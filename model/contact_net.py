@@ -7,106 +7,20 @@ DCT gives the contact maps of all P+T frames, the past ones included.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
-from typing import Any
-
 import torch
 from torch import nn
 
+# The config lives in a torch-free module (the numpy engine builds from it too); imported from here as before.
+from .configs import (  # noqa: F401
+    LITE_FP_BLOCKS,
+    LITE_SA_BLOCKS,
+    PAPER_FP_BLOCKS,
+    PAPER_SA_BLOCKS,
+    ContactNetConfig,
+)
 from .dct import dct_matrix, dct_of_padded, idct_matrix
 from .layers import facing_turn, init_small, turn_points
-from .pvcnn import FeaturePropagation, FPSpec, SASpec, SetAbstraction
-
-# The authors' blocks (their stage-1 config; docs/method.md §5): 15.23M params.
-PAPER_SA_BLOCKS: tuple[SASpec, ...] = (
-    ((64, 2, 32), (1024, 0.1, 32, (64, 128))),
-    ((128, 2, 16), (256, 0.2, 32, (128, 128))),
-    ((128, 2, 8), (64, 0.4, 32, (128, 256))),
-    (None, (16, 0.8, 32, (256, 256, 512))),
-)
-PAPER_FP_BLOCKS: tuple[FPSpec, ...] = (
-    ((256, 256), (256, 1, 8)),
-    ((256, 256), (256, 1, 8)),
-    ((256, 128), (128, 2, 16)),
-    ((128, 128, 64), (64, 1, 32)),
-)
-
-# CPU inference inside Blender (docs/method.md §9: the dense Conv3d layers dominate). Three levels,
-# N -> 256 -> 64 -> 16 centres (FPS is sequential: 336 steps in all); voxel grids of 8, and 16
-# only on the final 32-channel level, where the maps need the detail; no PVConv at 64 points,
-# whose R=8 context SA2 already gives. 1.31M parameters; ~75 ms at N = 5000 on 2 CPU threads.
-LITE_SA_BLOCKS: tuple[SASpec, ...] = (
-    ((32, 1, 8), (256, 0.25, 32, (32, 64))),
-    ((64, 1, 8), (64, 0.5, 32, (64, 128))),
-    (None, (16, 1.0, 32, (128, 128, 256))),
-)
-LITE_FP_BLOCKS: tuple[FPSpec, ...] = (
-    ((128, 64), None),
-    ((64, 64), (64, 1, 8)),
-    ((64, 32), (32, 1, 16)),
-)
-
-
-def _as_tuples(x: Any) -> Any:
-    """Nested lists (as JSON gives them back) -> nested tuples; other values unchanged."""
-    return tuple(_as_tuples(v) for v in x) if isinstance(x, (list, tuple)) else x
-
-
-def _as_lists(x: Any) -> Any:
-    return [_as_lists(v) for v in x] if isinstance(x, (list, tuple)) else x
-
-
-@dataclass
-class ContactNetConfig:
-    """Sizes of the contact network; serialised into checkpoints with `to_dict`.
-
-    The defaults are the `lite` network; `paper()` gives the authors' one.
-    """
-    num_joints: int = 22
-    past: int = 30                       # P frames observed
-    future: int = 60                     # T frames forecast
-    dct_n: int = 20                      # L DCT coefficients kept, of the P+T-point DCT
-    nh_rnn: int = 128                    # pose GRU width
-    sa_blocks: tuple[SASpec, ...] = LITE_SA_BLOCKS
-    fp_blocks: tuple[FPSpec, ...] = LITE_FP_BLOCKS
-    head_hidden: int = 128
-    # Read every window turned about +z so the last observed hips line up with +x (stage 2's
-    # `canonical`); the maps do not change with the turn. False: the paper's world orientation.
-    canonical: bool = False
-    hips: tuple[int, int] = (1, 2)
-
-    def __post_init__(self):
-        self.sa_blocks = _as_tuples(self.sa_blocks)
-        self.fp_blocks = _as_tuples(self.fp_blocks)
-        self.hips = tuple(self.hips)
-        if len(self.sa_blocks) != len(self.fp_blocks):
-            raise ValueError(f"ContactNetConfig needs one FP block per SA block, got "
-                             f"{len(self.sa_blocks)} SA and {len(self.fp_blocks)} FP blocks")
-        if not 0 < self.dct_n <= self.past + self.future:
-            raise ValueError(f"dct_n = {self.dct_n} must be in 1..P+T = {self.past + self.future}")
-
-    @classmethod
-    def paper(cls, num_joints: int = 22) -> "ContactNetConfig":
-        return cls(num_joints=num_joints, sa_blocks=PAPER_SA_BLOCKS, fp_blocks=PAPER_FP_BLOCKS)
-
-    @classmethod
-    def lite(cls, num_joints: int = 22) -> "ContactNetConfig":
-        return cls(num_joints=num_joints, sa_blocks=LITE_SA_BLOCKS, fp_blocks=LITE_FP_BLOCKS)
-
-    def to_dict(self) -> dict:
-        """JSON-safe: tuples become lists."""
-        return {k: _as_lists(v) for k, v in asdict(self).items()}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "ContactNetConfig":
-        # Checkpoints written before ContactSpec also kept sigma here; the checkpoint's own
-        # `sigma` (CheckpointMeta) is the one the forecaster reads, so this copy is dropped.
-        d = {k: v for k, v in d.items() if k != "sigma"}
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ValueError(f"unknown ContactNetConfig keys {unknown}; known: {sorted(known)}")
-        return cls(**d)                  # __post_init__ turns the block lists back into tuples
+from .pvcnn import FeaturePropagation, SetAbstraction
 
 
 class ContactNet(nn.Module):

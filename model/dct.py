@@ -2,11 +2,11 @@
 
 The orthonormal DCT-II over the whole P+T window, applied as a left matrix multiply along time.
 Past sequences are padded by repeating their last frame T times before the transform.
+Torch-free: `dct_of_padded` takes numpy arrays and torch tensors alike.
 """
 from __future__ import annotations
 
 import numpy as np
-import torch
 
 
 def dct_matrix(n: int) -> np.ndarray:
@@ -28,13 +28,22 @@ def pad_index(past: int, future: int) -> np.ndarray:
     return np.concatenate([np.arange(past), np.full(future, past - 1)])
 
 
-def dct_of_padded(dct_l: torch.Tensor, past: torch.Tensor) -> torch.Tensor:
+def dct_of_padded(dct_l, past):
     """DCT coefficients of a past sequence padded with its last frame, without building the padding.
 
     dct_l: [L, P+T] rows of the DCT matrix. past: [B, P, F] (time on dim 1). Returns [B, L, F].
-    D·[X; x_P repeated] = D[:, :P]·X + (sum of the columns D[:, P:])·x_P.
+    D·[X; x_P repeated] = D[:, :P]·X + (sum of the columns D[:, P:])·x_P. numpy arrays or torch
+    tensors (both of one kind, one dtype).
     """
     p = past.shape[1]
     head = dct_l[:, :p]
-    tail = dct_l[:, p:].sum(dim=1)
-    return torch.einsum("lp,bpf->blf", head, past) + tail[None, :, None] * past[:, -1:, :]
+    tail = dct_l[:, p:].sum(1)
+    return head @ past + tail[None, :, None] * past[:, -1:, :]
+
+
+def padded_dct(dct_l: np.ndarray, past: int) -> np.ndarray:
+    """[L, P]: the DCT rows dct_l [L, P+T] acting on a past of P frames padded with its last frame, as
+    one matrix (the columns D[:, P:] summed into the last past column): D_pad @ X = `dct_of_padded`."""
+    out = np.array(dct_l[:, :past], dtype=np.float64)
+    out[:, -1] += np.asarray(dct_l[:, past:], dtype=np.float64).sum(axis=1)
+    return out

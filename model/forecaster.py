@@ -9,27 +9,29 @@ motion checkpoint may carry a pose gain (`pose_gain` in its metadata, set by `py
 on the validation splits): the forecast's root-relative pose moves that share of the way from the last
 observed pose to the network's, a shrinkage that trades a network sure of another person's style for
 the safer hold.
+
+The networks run on the numpy engine (`model.engine`, the default: nothing beyond numpy, no PyTorch
+import) or on PyTorch (`model.torch_backend`, imported only then: CPU, CUDA, Apple MPS); `pick_backend`.
 """
 from __future__ import annotations
 
+import importlib.util
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import torch
 
+from . import engine
 from .checkpoint import (
     DEFAULT_CONTACT_WEIGHTS,
     DEFAULT_MOTION_WEIGHTS,
     CheckpointError,
     CheckpointMeta,
-    load_state,
-    read_checkpoint,
+    read_arrays,
+    read_meta,
 )
-from .contact import contact_maps, contact_points
-from .contact_net import ContactNet, ContactNetConfig
-from .motion_net import MotionNet, MotionNetConfig
+from .configs import ContactNetConfig
 from .skeleton import Skeleton, bone_lengths, from_model_pose, get_skeleton, to_model_pose, with_bone_lengths
 
 
@@ -63,99 +65,145 @@ def finish_forecast(joints: np.ndarray, past_joints: np.ndarray, skeleton: Skele
     return joints
 
 
-def pick_device(device: str = "auto") -> torch.device:
-    """'auto' takes CUDA, then Apple MPS, then the CPU."""
-    if device == "auto":
-        if torch.cuda.is_available():
-            return torch.device("cuda")
-        if getattr(torch.backends, "mps", None) is not None and torch.backends.mps.is_available():
-            return torch.device("mps")
-        return torch.device("cpu")
-    if device not in ("cpu", "cuda", "mps"):
+BACKENDS = ("auto", "numpy", "torch")
+
+
+def pick_device(device: str = "auto"):
+    """The torch.device a device name picks ('auto': CUDA, then Apple MPS, then the CPU); imports torch."""
+    from .torch_backend import torch_device
+    return torch_device(device)
+
+
+def torch_importable() -> bool:
+    """True when PyTorch can be imported here (checked without importing it)."""
+    return importlib.util.find_spec("torch") is not None
+
+
+def pick_backend(backend: str = "auto", device: str = "auto", contact_config: ContactNetConfig | None = None) -> str:
+    """"numpy" or "torch" for a backend and device name.
+
+    auto takes the numpy engine: it needs nothing beyond numpy, starts without importing PyTorch (2-3 s)
+    and runs the `lite` networks on a CPU as fast; PyTorch only where a GPU is named (device cuda / mps)
+    or the contact network is one the engine refuses (`engine.numpy_problem`: the `paper` one) and
+    PyTorch is installed. A GPU is never probed for under auto (that would import torch): ask for it.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; use {', '.join(BACKENDS)}")
+    if device not in ("auto", "cpu", "cuda", "mps"):
         raise ValueError(f"unknown device {device!r}; use auto, cpu, cuda or mps")
-    if device == "cuda" and not torch.cuda.is_available():
-        raise ValueError("device 'cuda' was asked for, but this PyTorch build sees no CUDA GPU")
-    if device == "mps" and not (getattr(torch.backends, "mps", None) and torch.backends.mps.is_available()):
-        raise ValueError("device 'mps' was asked for, but Apple MPS is not available here")
-    return torch.device(device)
+    gpu = device in ("cuda", "mps")
+    if backend == "numpy" and gpu:
+        raise ValueError(f"device {device!r} was asked for with the numpy backend, which runs on the CPU; "
+                         "use backend 'torch' (or 'auto') for a GPU")
+    if backend == "auto":
+        refused = contact_config is not None and engine.numpy_problem(contact_config)
+        backend = "torch" if gpu or (refused and torch_importable()) else "numpy"
+    return backend
 
 
-def build_network(meta: CheckpointMeta) -> torch.nn.Module:
-    """The network a checkpoint's metadata describes (weights not loaded)."""
-    if meta.stage == "contact":
-        return ContactNet(ContactNetConfig.from_dict(meta.config))
-    if meta.stage == "motion":
-        return MotionNet(MotionNetConfig.from_dict(meta.config))
-    raise ValueError(f"unknown stage {meta.stage!r}")
-
-
-def load_network(path, stage: str, skeleton: str | None = None) -> tuple[torch.nn.Module, CheckpointMeta]:
-    """Read a checkpoint of the given stage, check its skeleton, and return the network in eval mode."""
-    tensors, meta = read_checkpoint(path)
+def read_network(path, stage: str, skeleton: str | None, backend: str):
+    """Read a checkpoint of the given stage, check its skeleton, and build its network for the backend
+    ("numpy": `model.engine`, "torch": an nn.Module in eval mode). Returns (network, metadata)."""
+    arrays, meta = read_arrays(path)
     if meta.stage != stage:
         raise CheckpointError(f"checkpoint {path}: holds the {meta.stage} network, "
                               f"but the {stage} network was expected here")
     if skeleton is not None and meta.skeleton != skeleton:
         raise CheckpointError(f"checkpoint {path}: was trained for the {meta.skeleton} skeleton, "
                               f"not {skeleton}")
-    try:
-        net = build_network(meta)
-    except (TypeError, ValueError) as e:
-        raise CheckpointError(f"checkpoint {path}: its config cannot build a network ({e})") from None
-    load_state(net, tensors, path)
-    return net.eval(), meta
+    if backend == "torch":
+        from .torch_backend import torch_network
+        return torch_network(meta, arrays, path), meta
+    return engine.build_network(meta, arrays, path), meta
+
+
+def load_network(path, stage: str, skeleton: str | None = None):
+    """The torch network (eval mode) and metadata of a checkpoint: `read_network` on PyTorch."""
+    return read_network(path, stage, skeleton, "torch")
+
+
+def numpy_twin(net):
+    """A numpy network (returned as it is) or a torch one rebuilt in the numpy engine from its state."""
+    if net is None or isinstance(net, (engine.ContactNet, engine.MotionNet)):
+        return net
+    from .torch_backend import numpy_state
+    build = engine.ContactNet if isinstance(net.config, ContactNetConfig) else engine.MotionNet
+    return build(net.config, numpy_state(net), "<in memory>")
 
 
 class Forecaster:
     """Stage 1 (contact maps) then stage 2 (motion).
 
+    The networks may be numpy ones (`model.engine`) or torch ones; `backend` runs them on the numpy
+    engine or on PyTorch ("auto": `pick_backend`), turning them into the other kind where needed.
     contact_net may be None when the motion network was trained without contacts (the ablation).
+    device: auto, cpu, cuda or mps (a GPU means PyTorch). threads: CPU threads of the backend (PyTorch's
+    intra-op threads, or numpy's BLAS threads: `engine.threads`); None leaves them as they are.
     keep_lengths: rebuild the forecast with the past's bone lengths (False: the network's own joints).
     pose_gain: None takes the motion checkpoint's (1.0 when it has none).
     """
 
-    def __init__(self, contact_net: ContactNet | None, motion_net: MotionNet,
-                 meta: CheckpointMeta, device: str = "auto", seed: int = 0, keep_lengths: bool = True,
-                 pose_gain: float | None = None):
+    def __init__(self, contact_net, motion_net, meta: CheckpointMeta, device: str = "auto", seed: int = 0,
+                 keep_lengths: bool = True, pose_gain: float | None = None, backend: str = "auto",
+                 threads: int | None = None):
         self.meta = meta
         self.keep_lengths = keep_lengths
         self.pose_gain = float(meta.extra.get("pose_gain", 1.0) if pose_gain is None else pose_gain)
         self.skeleton: Skeleton = get_skeleton(meta.skeleton)
-        self.device = pick_device(device)
         self.seed = seed
-        self.contact_net = contact_net.to(self.device).eval() if contact_net is not None else None
-        self.motion_net = motion_net.to(self.device).eval()
+        self.threads = threads
         if motion_net.config.use_contact and contact_net is None:
             raise ValueError("the motion network needs contacts, but no contact network was given")
+        self.backend = pick_backend(backend, device, None if contact_net is None else contact_net.config)
+        if self.backend == "torch":
+            from .torch_backend import TorchRunner, torch_device
+            self.runner = TorchRunner(contact_net, motion_net, torch_device(device), seed)
+            self.device = self.runner.device.type
+        else:
+            self.runner = engine.NumpyRunner(numpy_twin(contact_net), numpy_twin(motion_net))
+            self.device = "cpu"
+        self.contact_net, self.motion_net = self.runner.contact_net, self.runner.motion_net
         self.eps = meta.contact.eps
         self.files: dict = {}       # stage -> the checkpoint it came from (from_files), for messages
 
     @classmethod
-    def from_files(cls, contact_path=None, motion_path=None, device: str = "auto",
-                   seed: int = 0, skeleton: str | None = None, keep_lengths: bool = True,
-                   pose_gain: float | None = None) -> "Forecaster":
+    def from_files(cls, contact_path=None, motion_path=None, device: str = "auto", seed: int = 0,
+                   skeleton: str | None = None, keep_lengths: bool = True, pose_gain: float | None = None,
+                   backend: str = "auto", threads: int | None = None) -> "Forecaster":
         """Load both stages; None takes the weights shipped in model/weights/."""
         motion_path = Path(motion_path or DEFAULT_MOTION_WEIGHTS)
         if not motion_path.exists():
             raise CheckpointError(f"checkpoint {motion_path}: no such file. The shipped weights "
                                   "are made by `make train`; or choose weights files yourself")
-        motion, meta = load_network(motion_path, "motion", skeleton)
-        contact = None
-        if motion.config.use_contact or contact_path is not None:
+        meta = read_meta(motion_path)
+        use_contact = bool(meta.config.get("use_contact", True))
+        if use_contact or contact_path is not None:
             contact_path = Path(contact_path or DEFAULT_CONTACT_WEIGHTS)
-            contact, cmeta = load_network(contact_path, "contact", meta.skeleton)
+            cmeta = read_meta(contact_path)
+            try:
+                config = ContactNetConfig.from_dict(cmeta.config)
+            except (TypeError, ValueError) as e:
+                raise CheckpointError(f"checkpoint {contact_path}: its config cannot build a network ({e})") from None
+            backend = pick_backend(backend, device, config)
+        else:
+            backend = pick_backend(backend, device)
+        motion, meta = read_network(motion_path, "motion", skeleton, backend)
+        contact = None
+        if contact_path is not None:
+            contact, cmeta = read_network(contact_path, "contact", meta.skeleton, backend)
             for key in ("past", "future", "fps", "sigma"):
                 if getattr(cmeta, key) != getattr(meta, key):
                     raise CheckpointError(
                         f"checkpoint {contact_path}: {key} = {getattr(cmeta, key)} does not match "
                         f"{motion_path} ({getattr(meta, key)}); use two checkpoints of one training run")
-        out = cls(contact, motion, meta, device=device, seed=seed, keep_lengths=keep_lengths, pose_gain=pose_gain)
+        out = cls(contact, motion, meta, device=device, seed=seed, keep_lengths=keep_lengths, pose_gain=pose_gain,
+                  backend=backend, threads=threads)
         out.files = {"motion": motion_path, "contact": contact_path}
         return out
 
-    def _require_finite(self, values: torch.Tensor, stage: str) -> None:
+    def _require_finite(self, values: np.ndarray, stage: str) -> None:
         """Broken weights give NaN: refuse them rather than key NaN contacts or bones."""
-        if not bool(torch.isfinite(values).all()):
+        if not np.isfinite(values).all():
             where = self.files.get(stage)
             raise ValueError(f"the {stage} network{f' ({where})' if where else ''} gave NaN or infinite values: "
                              f"its weights are broken; choose other weights")
@@ -171,7 +219,6 @@ class Forecaster:
         return Forecast(out.joints[0], out.contact_maps[0], out.contact_points[0],
                         out.timings, out.warnings)
 
-    @torch.inference_mode()
     def forecast_batch(self, past_joints: np.ndarray, scene_points: np.ndarray,
                        future_contacts: np.ndarray | None = None) -> Forecast:
         """past_joints [B, P, J, 3], scene_points [B, N, 3] → Forecast with [B, ...] arrays."""
@@ -189,60 +236,52 @@ class Forecaster:
             raise ValueError("past joints contain NaN or infinite values")
         if not np.isfinite(scene_points).all():
             raise ValueError("scene points contain NaN or infinite values")
+        if self.threads:
+            self.use_threads(self.threads)
         timings, warnings = {}, []
-        dev = self.device
         b, n = past_joints.shape[0], scene_points.shape[1]
         origin = past_joints[:, -1, sk.root].copy()                       # [B, 3] float64
-        past = torch.from_numpy((past_joints - origin[:, None, None]).astype(np.float32)).to(dev)
+        past = (past_joints - origin[:, None, None]).astype(np.float32)
         pose = to_model_pose(past, sk.root)
-
-        t0 = time.perf_counter()
+        empty_maps = np.zeros((b, meta.future, sk.num_joints, n), np.float32)
         if future_contacts is not None:
             given = np.array(future_contacts, np.float64)
             given[..., :3] -= origin[:, None, None] * given[..., 3:]
-            cont = torch.from_numpy(given.astype(np.float32)).to(dev)
-            maps = torch.zeros(b, meta.future, sk.num_joints, n, device=dev)
+            cont, maps = given.astype(np.float32), empty_maps
         elif n == 0 or self.contact_net is None:
             if n == 0:
                 warnings.append(f"no scene points within {meta.radius:g} m of the character: "
                                 "forecast without contacts")
-            cont = torch.zeros(b, meta.future, sk.num_joints, 4, device=dev)
-            maps = torch.zeros(b, meta.future, sk.num_joints, n, device=dev)
+            cont, maps = np.zeros((b, meta.future, sk.num_joints, 4), np.float32), empty_maps
         else:
-            pts = torch.from_numpy((scene_points - origin[:, None]).astype(np.float32)).to(dev)
-            net_pts = self._top_up(pts)
-            past_maps = contact_maps(past, net_pts, meta.sigma)
-            timings["contact_maps"] = time.perf_counter() - t0
-            t1 = time.perf_counter()
-            torch.manual_seed(self.seed)
-            fut = self.contact_net(pose, net_pts, past_maps, future_only=True)[..., :n]  # [B, T, J, N]
-            self._require_finite(fut, "contact")
-            cont = contact_points(fut, pts, self.eps)
-            maps = fut
-            timings["contact_net"] = time.perf_counter() - t1
+            pts = (scene_points - origin[:, None]).astype(np.float32)
+            maps, cont = self.runner.contacts(pose, past, pts, self._top_up(pts), meta.sigma, self.eps, timings)
+            self._require_finite(maps, "contact")
         t2 = time.perf_counter()
-        y, _ = self.motion_net(pose, cont if self.motion_net.config.use_contact else None)
+        y = self.runner.motion(pose, cont)
         self._require_finite(y, "motion")
-        joints = from_model_pose(y, sk.root)                              # [B, T, J, 3]
         timings["motion_net"] = time.perf_counter() - t2
-        cont_world = cont.double().cpu().numpy()
+        cont_world = cont.astype(np.float64)
         cont_world[..., :3] += origin[:, None, None] * cont_world[..., 3:]
-        local = joints.cpu().numpy().astype(np.float64)
+        local = from_model_pose(y, sk.root).astype(np.float64)            # [B, T, J, 3]
         joints = finish_forecast(local, past_joints - origin[:, None, None], sk, self.pose_gain,
                                  self.keep_lengths) + origin[:, None, None]
-        return Forecast(
-            joints=joints,
-            contact_maps=maps.float().cpu().numpy(),
-            contact_points=cont_world,
-            timings=timings, warnings=warnings)
+        return Forecast(joints=joints, contact_maps=maps, contact_points=cont_world,
+                        timings=timings, warnings=warnings)
 
-    def _top_up(self, pts: torch.Tensor) -> torch.Tensor:
+    def use_threads(self, threads: int) -> None:
+        """Run the backend on `threads` CPU threads (process-wide: PyTorch's, or numpy's BLAS)."""
+        if self.backend == "torch":
+            import torch
+            torch.set_num_threads(threads)
+        else:
+            engine.threads.set_blas_threads(threads)
+
+    def _top_up(self, pts: np.ndarray) -> np.ndarray:
         """Repeat random points (seeded) up to the trained N when fewer were given, as in training."""
         b, n, _ = pts.shape
         want = self.meta.num_points
         if n >= want:
             return pts
-        g = np.random.default_rng(self.seed)
-        extra = torch.from_numpy(g.integers(0, n, size=(b, want - n))).to(pts.device)
-        bi = torch.arange(b, device=pts.device)[:, None]
-        return torch.cat([pts, pts[bi, extra]], dim=1)
+        extra = np.random.default_rng(self.seed).integers(0, n, size=(b, want - n))
+        return np.concatenate([pts, pts[np.arange(b)[:, None], extra]], axis=1)

@@ -6,47 +6,12 @@ the root-relative pose from the previous pose, the root at that frame and that f
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-
 import torch
 import torch.nn as nn
 
+from .configs import MotionNetConfig  # noqa: F401  (torch-free; imported from here as before)
 from .dct import dct_matrix, dct_of_padded, idct_matrix
 from .layers import facing_turn, init_small, turn_points
-
-
-@dataclass
-class MotionNetConfig:
-    num_joints: int = 22
-    root: int = 0
-    past: int = 30
-    future: int = 60
-    dct_n: int = 60            # DCT coefficients of the root path
-    nh_rnn: int = 128
-    nh_mlp: int = 128
-    use_contact: bool = True   # False: the paper's "w/o contact" ablation
-    root_net_bn: bool = True
-    # Turn every window about +z so the last observed hips line up with +x before the networks
-    # read it, and the forecast back after (False: the paper's world orientation). hips: (left, right).
-    canonical: bool = False
-    hips: tuple[int, int] = (1, 2)
-
-    @classmethod
-    def paper(cls, num_joints: int = 22, root: int = 0) -> "MotionNetConfig":
-        return cls(num_joints=num_joints, root=root)
-
-    @classmethod
-    def lite(cls, num_joints: int = 22, root: int = 0) -> "MotionNetConfig":
-        # Stage 2 is already cheap (~0.5M parameters, a few ms on a CPU): lite keeps the paper's sizes,
-        # and reads every window turned to the character's facing (`canonical`).
-        return cls(num_joints=num_joints, root=root, canonical=True)
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "MotionNetConfig":
-        return cls(**d)
 
 
 def _mlp_layer(n_in: int, n_out: int, bn: bool) -> list[nn.Module]:

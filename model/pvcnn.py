@@ -3,24 +3,17 @@
 The modules of mit-han-lab/pvcnn, written anew on the pure-torch operators of `model.pointops`
 (docs/method.md §5). Points are channel-first: features [B, C, N], coords [B, 3, N] in metres.
 
-Block specs are plain tuples, as in the authors' yml (docs/method.md §5):
-- conv spec `(C_conv, n_conv, R)`: n_conv PVConv blocks, each in -> C_conv at voxel resolution R;
-  None (or an empty tuple) means no PVConv;
-- SA spec `(conv spec, (M_centers, radius_m, K_neighbors, (mlp channels...)))`;
-- FP spec `((mlp channels...), conv spec)`.
+Block specs are plain tuples, as in the authors' yml (`model.configs`, docs/method.md §5).
 """
 from __future__ import annotations
 
-from typing import Optional, Sequence
+from typing import Sequence
 
 import torch
 from torch import nn
 
 from . import pointops
-
-ConvSpec = Optional[tuple[int, int, int]]
-SASpec = tuple[ConvSpec, tuple[int, float, int, tuple[int, ...]]]
-FPSpec = tuple[tuple[int, ...], ConvSpec]
+from .configs import ConvSpec, FPSpec, SASpec
 
 
 class SharedMLP(nn.Sequential):

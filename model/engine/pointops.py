@@ -1,0 +1,187 @@
+"""The point-voxel operators of `model.pointops`, in numpy, for one sample (docs/method.md §5).
+
+Channels-last, unlike the torch operators: coords [N, 3] metres, features [N, C], voxel grids
+[R, R, R, C] with axes (x, y, z); indices int64; float32 throughout. Where the torch operator makes a
+discrete choice (furthest point sampling, ball query, the voxel a point falls in) the same float32
+operations run in the same order, so the choices are the same.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+_DEGENERATE_RADIUS = np.float32(1e-12)       # as model.pointops: only keeps 0 / 0 away
+
+
+def normalize_coords(coords: np.ndarray, resolution: int) -> np.ndarray:
+    """coords [N, 3] -> voxel-grid coordinates u [N, 3] in [0, R-1] (`model.pointops.normalize_coords`)."""
+    c = coords - coords.mean(axis=0, dtype=np.float32)
+    radius = np.sqrt(np.square(c).sum(axis=1)).max(initial=np.float32(0))
+    c = c / max(np.float32(2.0) * radius, _DEGENERATE_RADIUS) + np.float32(0.5)
+    return np.clip(c * np.float32(resolution), 0.0, resolution - 1, out=c)
+
+
+def voxelize(parts: tuple, u: np.ndarray, resolution: int) -> tuple[np.ndarray, np.ndarray]:
+    """Average the features of the points in each voxel (`model.pointops.avg_voxelize`).
+
+    parts: features [N, C_i] that make the C channels together; u [N, 3] from `normalize_coords`.
+    Returns (the occupied voxels' flat indices x*R^2 + y*R + z [V], ascending; their mean features
+    [V, C]); the grid is zero elsewhere. A point goes to voxel round(u), halves to even.
+    """
+    v = np.rint(u).astype(np.int64)
+    flat = (v[:, 0] * resolution + v[:, 1]) * resolution + v[:, 2]
+    order = np.argsort(flat, kind="stable")          # within a voxel, points in index order
+    ranked = flat[order]
+    starts = np.flatnonzero(np.r_[True, ranked[1:] != ranked[:-1]])
+    counts = np.diff(np.r_[starts, len(ranked)]).astype(np.float32)
+    sums = []
+    for part in parts:
+        if part.T.flags.c_contiguous and part.shape[1] > 1:      # channel-first in memory: sum along rows
+            sums.append(np.add.reduceat(np.take(part.T, order, axis=1), starts, axis=1).T)
+        else:
+            sums.append(np.add.reduceat(part[order], starts, axis=0))
+    sums = sums[0] if len(sums) == 1 else np.concatenate(sums, axis=1)
+    return ranked[starts], sums / counts[:, None]
+
+
+def _offsets(size: int) -> np.ndarray:
+    """The flat offsets of the 27 taps of a 3x3x3 kernel in a grid of side `size`, kernel order (x, y, z)."""
+    d = np.arange(3)
+    return ((d[:, None, None] * size + d[None, :, None]) * size + d[None, None, :]).reshape(27)
+
+
+def conv3d_sparse(cells: np.ndarray, values: np.ndarray, weight: np.ndarray, bias: np.ndarray,
+                  resolution: int) -> np.ndarray:
+    """3x3x3 convolution (padding 1) of a grid that is zero but at `cells`.
+
+    cells [V] flat voxel indices (unique); values [V, C_in]; weight [C_in, 27*C_out] (`conv_weight`,
+    layout "scatter"); bias [C_out]. Returns the dense output [R, R, R, C_out]. Each occupied voxel
+    scatters its 27 products into a padded grid: V·27 products instead of R^3·27 (voxelised point
+    clouds leave most of the grid empty).
+    """
+    r, s = resolution, resolution + 2
+    c_out = bias.shape[0]
+    x, rest = np.divmod(cells, r * r)
+    y, z = np.divmod(rest, r)
+    base = ((x + 2) * s + (y + 2)) * s + (z + 2)     # the cell, padded by 1, less the kernel centre's shift
+    products = (values @ weight).reshape(len(cells), 27, c_out)
+    out = np.zeros((s * s * s, c_out), np.float32)
+    for k, off in enumerate(_offsets(s)):            # out[v] += W_k · in[v + k - 1]: v = cell + 1 - k
+        out[base - off] += products[:, k]
+    out = out.reshape(s, s, s, c_out)[1:-1, 1:-1, 1:-1]
+    out += bias
+    return out
+
+
+def conv3d_dense(grid: np.ndarray, weight: np.ndarray, bias: np.ndarray) -> np.ndarray:
+    """3x3x3 convolution (padding 1) by im2col and one matrix product.
+
+    grid [R, R, R, C_in]; weight [27*C_in, C_out] (`conv_weight`, layout "im2col"), bias [C_out].
+    Returns [R, R, R, C_out]. The columns are copied tap by tap, so every copy moves whole C_in runs.
+    """
+    r, c_in = grid.shape[0], grid.shape[3]
+    padded = np.zeros((r + 2, r + 2, r + 2, c_in), np.float32)
+    padded[1:-1, 1:-1, 1:-1] = grid
+    cols = np.empty((r, r, r, 27, c_in), np.float32)
+    k = 0
+    for dx in range(3):
+        for dy in range(3):
+            for dz in range(3):
+                cols[:, :, :, k] = padded[dx:dx + r, dy:dy + r, dz:dz + r]
+                k += 1
+    out = cols.reshape(r ** 3, 27 * c_in) @ weight
+    out += bias
+    return out.reshape(r, r, r, -1)
+
+
+def conv_weight(weight: np.ndarray, layout: str) -> np.ndarray:
+    """A torch Conv3d weight [C_out, C_in, 3, 3, 3] as `conv3d_sparse` ("scatter": [C_in, 27*C_out])
+    or `conv3d_dense` ("im2col": [27*C_in, C_out]) reads it."""
+    c_out, c_in = weight.shape[:2]
+    taps = weight.reshape(c_out, c_in, 27)
+    if layout == "scatter":
+        return np.ascontiguousarray(taps.transpose(1, 2, 0).reshape(c_in, 27 * c_out))
+    return np.ascontiguousarray(taps.transpose(2, 1, 0).reshape(27 * c_in, c_out))
+
+
+def trilinear_devoxelize(grid: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """grid [R, R, R, C] at the points u [N, 3] (voxel i at coordinate i) -> [N, C]
+    (`model.pointops.trilinear_devoxelize`)."""
+    r, c = grid.shape[0], grid.shape[3]
+    flat = grid.reshape(r ** 3, c)
+    lo = np.floor(u)
+    frac = u - lo
+    lo = lo.astype(np.int64)
+    hi = np.minimum(lo + 1, r - 1)
+    out = None
+    for cx in range(2):
+        ix, wx = (hi[:, 0], frac[:, 0]) if cx else (lo[:, 0], 1 - frac[:, 0])
+        for cy in range(2):
+            iy, wy = (hi[:, 1], frac[:, 1]) if cy else (lo[:, 1], 1 - frac[:, 1])
+            for cz in range(2):
+                iz, wz = (hi[:, 2], frac[:, 2]) if cz else (lo[:, 2], 1 - frac[:, 2])
+                corner = flat[(ix * r + iy) * r + iz] * (wx * wy * wz)[:, None]
+                out = corner if out is None else np.add(out, corner, out=out)
+    return out
+
+
+def furthest_point_sample(coords: np.ndarray, num_centers: int) -> np.ndarray:
+    """coords [N, 3] -> indices [M] of well-spread points (`model.pointops.furthest_point_sample`):
+    point 0 first, then each next the furthest from those chosen, ties to the lowest index."""
+    n = coords.shape[0]
+    xyz = np.ascontiguousarray(coords.T)             # [3, N]: each step works on whole rows
+    dist = np.full(n, 1e38, np.float32)
+    diff = np.empty_like(xyz)
+    d2 = np.empty(n, np.float32)
+    picked = np.zeros(num_centers, np.int64)
+    i = 0
+    for m in range(1, num_centers):
+        np.subtract(xyz, xyz[:, i:i + 1], out=diff)
+        np.square(diff, out=diff)
+        np.add(diff[0], diff[1], out=d2)
+        d2 += diff[2]
+        np.minimum(dist, d2, out=dist)
+        i = int(dist.argmax())
+        picked[m] = i
+    return picked
+
+
+def squared_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a [M, 3], b [N, 3] -> [M, N] squared distances from coordinate differences, summed x, y, z."""
+    at, bt = np.ascontiguousarray(a.T), np.ascontiguousarray(b.T)      # whole rows: vectorised loops
+    d = np.square(at[0][:, None] - bt[0])
+    d += np.square(at[1][:, None] - bt[1])
+    d += np.square(at[2][:, None] - bt[2])
+    return d
+
+
+def ball_query(centers: np.ndarray, coords: np.ndarray, radius: float, num_neighbors: int) -> np.ndarray:
+    """centers [M, 3], coords [N, 3] -> idx [M, K]: the first K points (index order) with squared
+    distance < radius^2, the rest filled with the first found (0 if none) (`model.pointops.ball_query`)."""
+    n = coords.shape[0]
+    inside = squared_distances(centers, coords) < np.float32(radius * radius)
+    key = np.where(inside, np.arange(n), n)          # n marks "not inside"
+    k = min(num_neighbors, n)
+    idx = np.sort(np.partition(key, k - 1, axis=1)[:, :k], axis=1)
+    if k < num_neighbors:
+        idx = np.concatenate([idx, np.full((idx.shape[0], num_neighbors - k), n)], axis=1)
+    first = np.where(idx[:, :1] == n, 0, idx[:, :1])
+    return np.where(idx == n, first, idx)
+
+
+def three_nn_interpolate(fine: np.ndarray, coarse: np.ndarray, coarse_feats: np.ndarray) -> np.ndarray:
+    """fine [Nf, 3], coarse [Nc, 3], coarse_feats [Nc, C] -> [Nf, C]: inverse squared-distance weights
+    over the 3 nearest coarse points, all of them when fewer (`model.pointops.three_nn_interpolate`)."""
+    d2 = squared_distances(fine, coarse)
+    rows = np.arange(fine.shape[0])
+    near, dist = [], []
+    for _ in range(min(3, coarse.shape[0])):     # three argmin passes: faster than a partition of every row
+        i = d2.argmin(axis=1)
+        near.append(i)
+        dist.append(d2[rows, i])
+        d2[rows, i] = np.inf
+    inv = 1.0 / np.clip(np.stack(dist, axis=1), 1e-10, 1e10)
+    w = inv / inv.sum(axis=1, keepdims=True)
+    out = coarse_feats[near[0]] * w[:, :1]
+    for k in range(1, len(near)):
+        out += coarse_feats[near[k]] * w[:, k:k + 1]
+    return out
