@@ -76,7 +76,10 @@ def pick_device(device: str = "auto"):
 
 def torch_importable() -> bool:
     """True when PyTorch can be imported here (checked without importing it)."""
-    return importlib.util.find_spec("torch") is not None
+    try:
+        return importlib.util.find_spec("torch") is not None
+    except (ImportError, ValueError):
+        return False
 
 
 def pick_backend(backend: str = "auto", device: str = "auto", contact_config: ContactNetConfig | None = None) -> str:
@@ -98,6 +101,9 @@ def pick_backend(backend: str = "auto", device: str = "auto", contact_config: Co
     if backend == "auto":
         refused = contact_config is not None and engine.numpy_problem(contact_config)
         backend = "torch" if gpu or (refused and torch_importable()) else "numpy"
+    if backend == "torch" and not torch_importable():
+        raise ValueError(f"PyTorch was asked for ({'device ' + repr(device) if gpu else 'backend torch'}), but it "
+                         "is not installed here; the numpy engine (backend 'numpy' or 'auto') needs nothing else")
     return backend
 
 

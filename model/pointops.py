@@ -23,8 +23,15 @@ def normalize_coords(coords: torch.Tensor, resolution: int) -> torch.Tensor:
     (not R-1) and clamped to [0, R-1]. Axis order stays (x, y, z).
     """
     c = coords.detach()
-    c = c - c.mean(dim=2, keepdim=True)
-    radius = c.norm(dim=1).amax(dim=1).view(-1, 1, 1)              # [B, 1, 1]
+    # The centroid and radius in float64, each rounded once to float32: the same values from any summation
+    # order, so the numpy engine (`model.engine.pointops`) puts every point in the same voxel (points
+    # of flat surfaces share coordinates, and one rounding flips a whole floor into the next voxel).
+    # MPS has no float64: there they are computed on the CPU.
+    wide = c.double() if c.device.type != "mps" else c.cpu().double()
+    mean = wide.mean(dim=2, keepdim=True).float().to(c.device)
+    c = c - mean
+    wide = c.double() if c.device.type != "mps" else c.cpu().double()
+    radius = wide.square().sum(dim=1).amax(dim=1).sqrt().float().to(c.device).view(-1, 1, 1)   # [B, 1, 1]
     c = c / (2.0 * radius).clamp_min(_DEGENERATE_RADIUS) + 0.5
     return (c * resolution).clamp_(0.0, resolution - 1)
 

@@ -14,8 +14,9 @@ _DEGENERATE_RADIUS = np.float32(1e-12)       # as model.pointops: only keeps 0 /
 
 def normalize_coords(coords: np.ndarray, resolution: int) -> np.ndarray:
     """coords [N, 3] -> voxel-grid coordinates u [N, 3] in [0, R-1] (`model.pointops.normalize_coords`)."""
-    c = coords - coords.mean(axis=0, dtype=np.float32)
-    radius = np.sqrt(np.square(c).sum(axis=1)).max(initial=np.float32(0))
+    # centroid and radius in float64, rounded once, as the torch operator: the same voxel for every point
+    c = coords - coords.mean(axis=0, dtype=np.float64).astype(np.float32)
+    radius = np.float32(np.sqrt(np.square(c, dtype=np.float64).sum(axis=1).max(initial=0.0)))
     c = c / max(np.float32(2.0) * radius, _DEGENERATE_RADIUS) + np.float32(0.5)
     return np.clip(c * np.float32(resolution), 0.0, resolution - 1, out=c)
 
