@@ -8,18 +8,17 @@ from ..configs import ContactNetConfig
 from ..dct import dct_matrix, idct_matrix, padded_dct
 from .contact import BLOCK
 from .layers import GRU, Weights, as32, facing_turn, linear, turn_points
-from .pvcnn import IM2COL_LIMIT, FeaturePropagation, SetAbstraction, im2col_bytes
+from .pvcnn import MAX_RESOLUTION, FeaturePropagation, SetAbstraction
 
 
 def numpy_problem(config: ContactNetConfig) -> str:
-    """Why the numpy engine does not run this config ("" when it does): voxel grids whose im2col
-    would take more than IM2COL_LIMIT bytes a layer (the `paper` config's R = 32 grids)."""
+    """Why the numpy engine does not run this config ("" when it does): voxel grids finer than
+    MAX_RESOLUTION (the `paper` config's 32^3 grids)."""
     specs = [block[0] for block in config.sa_blocks] + [block[1] for block in config.fp_blocks]
-    need = max(im2col_bytes(spec) for spec in specs)
-    if need > IM2COL_LIMIT:
-        return (f"its voxel grids need {need / 2 ** 20:.0f} MB a layer in the numpy engine (at most "
-                f"{IM2COL_LIMIT / 2 ** 20:.0f} MB; the `lite` networks need 14 MB): the `paper` networks "
-                "run on PyTorch only (backend \"torch\")")
+    finest = max((spec[2] for spec in specs if spec), default=0)
+    if finest > MAX_RESOLUTION:
+        return (f"its voxel grids of {finest}^3 are finer than the numpy engine runs (at most {MAX_RESOLUTION}^3, "
+                "as the `lite` networks): the `paper` networks run on PyTorch only (backend \"torch\")")
     return ""
 
 

@@ -71,7 +71,10 @@ def fold(weight: np.ndarray, b: np.ndarray, w: Weights, batch_norm: str | None, 
 
 def sigmoid(x: np.ndarray) -> np.ndarray:
     """1 / (1 + e^-x), written with tanh so that large |x| does not overflow."""
-    return np.float32(0.5) * (np.tanh(np.float32(0.5) * x) + np.float32(1.0))
+    x = np.tanh(np.float32(0.5) * x)
+    x += np.float32(1.0)
+    x *= np.float32(0.5)
+    return x
 
 
 class GRU:
@@ -91,10 +94,9 @@ class GRU:
         if gh is None:
             gh = h @ self.w_hh + self.b_hh
         n = self.hidden
-        r = sigmoid(gi[:, :n] + gh[:, :n])
-        z = sigmoid(gi[:, n:2 * n] + gh[:, n:2 * n])
-        new = np.tanh(gi[:, 2 * n:] + r * gh[:, 2 * n:])
-        return (1 - z) * new + z * h
+        rz = sigmoid(gi[:, :2 * n] + gh[:, :2 * n])       # both gates in one pass
+        new = np.tanh(gi[:, 2 * n:] + rz[:, :n] * gh[:, 2 * n:])
+        return new + rz[:, n:] * (h - new)                # (1 - z) n + z h
 
     def last_state(self, x: np.ndarray) -> np.ndarray:
         """x [B, S, in] from a zero state -> the state after the last step [B, H] (torch's h_n[0])."""

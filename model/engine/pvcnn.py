@@ -12,18 +12,9 @@ from ..configs import ConvSpec, FPSpec, SASpec
 from . import pointops
 from .layers import Weights, as32, fold, linear, sigmoid
 
-# The largest im2col a 3-D convolution may build (bytes): `lite` needs 14 MB at most, the authors'
-# R = 32 grids ~226 MB a layer, which is what PyTorch is for.
-IM2COL_LIMIT = 64 * 2 ** 20
-
-
-def im2col_bytes(spec: ConvSpec) -> int:
-    """The im2col buffer of a conv spec's blocks (0 without PVConv): the second convolution of each
-    block reads a dense C_conv-channel grid (the first reads the sparse voxelised one)."""
-    if not spec:
-        return 0
-    out_channels, _, resolution = spec
-    return resolution ** 3 * 27 * out_channels * 4
+# The largest voxel grid the engine runs: `lite` has 16^3; the authors' 32^3 grids (8x the voxels, 4x the
+# channels) are what PyTorch is for.
+MAX_RESOLUTION = 16
 
 
 class SharedMLP:
@@ -49,11 +40,28 @@ class SharedMLP:
             start += c
         x += bias
         np.maximum(x, 0, out=x)
+        return self.rest(x).reshape(*lead, -1)
+
+    def rest(self, x: np.ndarray) -> np.ndarray:
+        """The layers after the first, on its output [R, C_1]."""
         for weight, bias in self.layers[1:]:
             x = x @ weight
             x += bias
             np.maximum(x, 0, out=x)
-        return x.reshape(*lead, -1)
+        return x
+
+    def grouped(self, coords: np.ndarray, features: np.ndarray, centers: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """The MLP on [neighbour - centre, neighbour features] [M, K, 3 + C] without building it: the first
+        layer is linear, so every point is projected once and the projections are gathered, less the
+        centre's (K times fewer products than on the grouped rows) -> [M, K, C_out]."""
+        weight, bias = self.layers[0]
+        points = coords @ weight[:3]
+        points += features @ weight[3:]
+        x = points[idx]
+        x -= (centers @ weight[:3] - bias)[:, None]
+        np.maximum(x, 0, out=x)
+        m, k = idx.shape
+        return self.rest(x.reshape(m * k, -1)).reshape(m, k, -1)
 
 
 def _leaky_relu(x: np.ndarray) -> np.ndarray:
@@ -70,7 +78,7 @@ class PVConv:
         for k, (conv, bn, c_in) in enumerate(((0, 1, in_channels), (3, 4, out_channels))):
             weight = w.take(f"{v}.{conv}.weight", (out_channels, c_in, 3, 3, 3))
             weight, bias = fold(weight, w.take(f"{v}.{conv}.bias", (out_channels,)), w, f"{v}.{bn}", 1e-4)
-            convs.append((as32(pointops.conv_weight(weight, "scatter" if k == 0 else "im2col")), bias))
+            convs.append((as32(pointops.conv_weight(weight, "scatter" if k == 0 else "dense")), bias))
         (self.w1, self.b1), (self.w2, self.b2) = convs
         squeeze = out_channels // 8
         self.se1 = as32(w.take(f"{v}.6.fc.0.weight", (squeeze, out_channels)).T)
@@ -119,8 +127,7 @@ class SetAbstraction:
             features = np.concatenate(features, axis=1)
         centers = coords[pointops.furthest_point_sample(coords, self.num_centers)]
         idx = pointops.ball_query(centers, coords, self.radius, self.num_neighbors)     # [M, K]
-        grouped = np.concatenate([coords[idx] - centers[:, None], features[idx]], axis=2)
-        return self.mlp(grouped).max(axis=1), centers
+        return self.mlp.grouped(coords, features, centers, idx).max(axis=1), centers
 
 
 class FeaturePropagation:

@@ -76,7 +76,7 @@ def test_both_convolutions_are_torchs_conv3d(occupied):
                                       torch.from_numpy(weight), torch.from_numpy(bias), padding=1)[0]
     want = want.numpy().transpose(1, 2, 3, 0)
     sparse = npo.conv3d_sparse(cells, grid[cells], npo.conv_weight(weight, "scatter"), bias, r)
-    dense = npo.conv3d_dense(grid.reshape(r, r, r, c_in), npo.conv_weight(weight, "im2col"), bias)
+    dense = npo.conv3d_dense(grid.reshape(r, r, r, c_in), npo.conv_weight(weight, "dense"), bias)
     assert np.abs(sparse - want).max() < 1e-4
     assert np.abs(dense - want).max() < 1e-4
 
