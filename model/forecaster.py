@@ -208,8 +208,9 @@ class Forecaster:
         return out
 
     def _require_finite(self, values: np.ndarray, stage: str) -> None:
-        """Broken weights give NaN: refuse them rather than key NaN contacts or bones."""
-        if not np.isfinite(values).all():
+        """Broken weights give NaN: refuse them rather than key NaN contacts or bones (one sum: NaN or inf
+        anywhere makes it so, and it allocates nothing)."""
+        if not np.isfinite(values.sum()):
             where = self.files.get(stage)
             raise ValueError(f"the {stage} network{f' ({where})' if where else ''} gave NaN or infinite values: "
                              f"its weights are broken; choose other weights")

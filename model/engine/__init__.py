@@ -45,7 +45,9 @@ class NumpyRunner:
         (topped up to its N) [B, N', 3] -> (future maps [B, T, J, N], contact points [B, T, J, 4])."""
         net = self.contact_net
         t0 = time.perf_counter()
-        coeffs = np.stack([past_coefficients(past[i], net_points[i], sigma, net.dct_past) for i in range(len(past))])
+        coeffs = np.empty((len(past), net.dct_past.shape[0] * past.shape[2], net_points.shape[1]), np.float32)
+        for i in range(len(past)):
+            past_coefficients(past[i], net_points[i], sigma, net.dct_past, out=coeffs[i])
         timings["contact_maps"] = time.perf_counter() - t0
         t1 = time.perf_counter()
         maps = net.from_coefficients(pose, net_points, coeffs, future_only=True, keep=points.shape[1])

@@ -39,16 +39,17 @@ def contact_maps(joints: np.ndarray, points: np.ndarray, sigma: float) -> np.nda
     return out.reshape(b, f, j, -1)
 
 
-def past_coefficients(joints: np.ndarray, points: np.ndarray, sigma: float, dct_past: np.ndarray) -> np.ndarray:
+def past_coefficients(joints: np.ndarray, points: np.ndarray, sigma: float, dct_past: np.ndarray,
+                      out: np.ndarray | None = None) -> np.ndarray:
     """The contact network's input, eq. 3-5: the DCT of the past maps padded with their last frame.
 
-    joints [P, J, 3], points [N, 3], dct_past [L, P] (`dct.padded_dct`) -> [L*J, N], channel l*J + j.
-    Block by block of scene points, so the [P, J, N] maps never leave the cache.
+    joints [P, J, 3], points [N, 3], dct_past [L, P] (`dct.padded_dct`) -> [L*J, N], channel l*J + j
+    (into `out` when given). Block by block of scene points, so the [P, J, N] maps never leave the cache.
     """
     p, j, _ = joints.shape
     n = points.shape[0]
     left, right = _sides(joints.reshape(p * j, 3), points, sigma)
-    out = np.empty((dct_past.shape[0], j, n), np.float32)
+    out = (np.empty((dct_past.shape[0] * j, n), np.float32) if out is None else out).reshape(-1, j, n)
     for s in range(0, n, BLOCK):
         maps = _values(left @ right[:, s:s + BLOCK])                        # [P*J, n_b]
         out[:, :, s:s + BLOCK] = (dct_past @ maps.reshape(p, -1)).reshape(-1, j, maps.shape[1])

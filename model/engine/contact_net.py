@@ -6,7 +6,6 @@ import numpy as np
 from ..checkpoint import CheckpointError
 from ..configs import ContactNetConfig
 from ..dct import dct_matrix, idct_matrix, padded_dct
-from .contact import BLOCK
 from .layers import GRU, Weights, as32, facing_turn, linear, turn_points
 from .pvcnn import MAX_RESOLUTION, FeaturePropagation, SetAbstraction
 
@@ -103,13 +102,13 @@ class ContactNet:
         for fp, skip, fine in zip(self.fp, reversed(skips), reversed(skip_coords)):
             features = fp(features, coords, skip, fine)
             coords = fine
-        # The head channel-first ([C, n]) block by block: the residual lands in the coefficients' own layout
-        # (eq. 6) and the inverse DCT reads it from the cache.
+        # The head channel-first ([C, n]): the residual lands in the coefficients' own layout (eq. 6), and the
+        # inverse DCT writes the maps in place. (Blocks of 256 points, to keep the residual in the cache, were
+        # slower: 1.16x at N = 2048, 1.28x at N = 5000.)
         (w1, b1), (w2, b2) = self.head1, self.head2
-        for s in range(0, out.shape[-1], BLOCK):
-            e = min(s + BLOCK, out.shape[-1])
-            hidden = np.tanh(w1 @ features[s:e].T + b1)
-            res = w2 @ hidden
-            res += b2
-            res += coeffs[:, s:e]
-            out[:, :, s:e] = (idct @ res.reshape(self.config.dct_n, -1)).reshape(len(idct), -1, e - s)
+        n = out.shape[-1]
+        hidden = np.tanh(w1 @ features[:n].T + b1)
+        res = w2 @ hidden
+        res += b2
+        res += coeffs[:, :n]
+        np.matmul(idct, res.reshape(self.config.dct_n, -1), out=out.reshape(len(idct), -1))

@@ -11,6 +11,7 @@ import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
 _DEGENERATE_RADIUS = np.float32(1e-12)       # as model.pointops: only keeps 0 / 0 away
+CHUNK = 2 ** 22                               # distance-table entries at a time (16 MB of float32)
 
 
 def normalize_coords(coords: np.ndarray, resolution: int) -> np.ndarray:
@@ -171,19 +172,26 @@ def ball_query(centers: np.ndarray, coords: np.ndarray, radius: float, num_neigh
     """centers [M, 3], coords [N, 3] -> idx [M, K]: the first K points (index order) with squared
     distance < radius^2, the rest filled with the first found (0 if none) (`model.pointops.ball_query`)."""
     n = coords.shape[0]
-    inside = squared_distances(centers, coords) < np.float32(radius * radius)
-    key = np.where(inside, np.arange(n), n)          # n marks "not inside"
     k = min(num_neighbors, n)
-    idx = np.sort(np.partition(key, k - 1, axis=1)[:, :k], axis=1)
-    if k < num_neighbors:
-        idx = np.concatenate([idx, np.full((idx.shape[0], num_neighbors - k), n)], axis=1)
-    first = np.where(idx[:, :1] == n, 0, idx[:, :1])
-    return np.where(idx == n, first, idx)
+    idx = np.empty((len(centers), num_neighbors), np.int64)
+    step = max(1, CHUNK // n)
+    for s in range(0, len(centers), step):                      # [M, N] tables a chunk of centres at a time
+        inside = squared_distances(centers[s:s + step], coords) < np.float32(radius * radius)
+        key = np.where(inside, np.arange(n, dtype=np.int32), np.int32(n))     # n marks "not inside"
+        found = np.sort(np.partition(key, k - 1, axis=1)[:, :k], axis=1)
+        first = np.where(found[:, :1] == n, 0, found[:, :1])
+        idx[s:s + len(found), :k] = np.where(found == n, first, found)
+        idx[s:s + len(found), k:] = first
+    return idx
 
 
 def three_nn_interpolate(fine: np.ndarray, coarse: np.ndarray, coarse_feats: np.ndarray) -> np.ndarray:
     """fine [Nf, 3], coarse [Nc, 3], coarse_feats [Nc, C] -> [Nf, C]: inverse squared-distance weights
     over the 3 nearest coarse points, all of them when fewer (`model.pointops.three_nn_interpolate`)."""
+    step = max(1, CHUNK // coarse.shape[0])
+    if fine.shape[0] > step:                     # [Nf, Nc] tables a chunk of fine points at a time
+        return np.concatenate([three_nn_interpolate(fine[s:s + step], coarse, coarse_feats)
+                               for s in range(0, fine.shape[0], step)])
     d2 = squared_distances(fine, coarse)
     rows = np.arange(fine.shape[0])
     near, dist = [], []

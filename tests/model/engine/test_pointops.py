@@ -91,3 +91,13 @@ def test_three_nearest_neighbour_interpolation_matches(scene):
     two = npo.three_nn_interpolate(pts, coarse[:2], feats[:2])
     want = tpo.three_nn_interpolate(channels_first(pts), channels_first(coarse[:2]), channels_first(feats[:2]))
     assert np.abs(two - want[0].numpy().T).max() < 1e-5
+
+
+def test_large_clouds_are_queried_in_chunks_with_the_same_answers(monkeypatch, demo_scene):
+    _, pts = demo_scene
+    centers = pts[npo.furthest_point_sample(pts, 256)]
+    feats = np.random.default_rng(6).normal(size=(256, 4)).astype(np.float32)
+    whole = npo.ball_query(centers, pts, 0.25, 32), npo.three_nn_interpolate(pts, centers, feats)
+    monkeypatch.setattr(npo, "CHUNK", 5000)                     # 2 centres, 19 fine points a chunk
+    chunked = npo.ball_query(centers, pts, 0.25, 32), npo.three_nn_interpolate(pts, centers, feats)
+    assert np.array_equal(whole[0], chunked[0]) and np.array_equal(whole[1], chunked[1])
