@@ -20,7 +20,7 @@ import sys
 import time
 
 from ..cli.blender_setup import EXTENSION_ROOT, isolate_user_resources, load_api
-from . import demo_scene, whole_path_bench
+from . import demo_scene, large_scene_bench, whole_path_bench
 
 
 def demo_command(opts) -> int:
@@ -50,8 +50,9 @@ def bench_command(opts) -> int:
     cold = _cold_forecast(opts, blend, built["rig"].name, built["frame"])
     warm = whole_path_bench.time_forecasts(bpy, api, built["rig"], built["frame"], runs=opts.runs)
     keying = whole_path_bench.time_keying(bpy, api, built["rig"])
+    large = {kind: _large_scene(opts, kind) for kind in large_scene_bench.SCENES}
     report = {"triangles": built["triangles"], "warm_median_s": warm, "cold_s": cold, "keying": keying,
-              "blender": bpy.app.version_string, "threads": opts.threads}
+              "large_scenes": large, "blender": bpy.app.version_string, "threads": opts.threads}
     with open(os.path.join(opts.out, "bench.json"), "w") as fh:
         json.dump(report, fh, indent=1)
     print(f"scene: {built['triangles']:,} evaluated triangles; Blender {bpy.app.version_string}; "
@@ -63,7 +64,37 @@ def bench_command(opts) -> int:
           f"(forecast call {cold['forecast_s'] * 1000:.0f} ms)")
     print(f"keying {keying['keys']} keys: bulk {keying['bulk_s'] * 1000:.1f} ms, per-key keyframe_insert "
           f"{keying['per_key_keyframe_insert_s'] * 1000:.1f} ms ({keying['speedup']:.0f}x)")
+    here = report['warm_median_s']['sample_scene'] * 1000
+    print(f"scene sampling, each large scene in its own process ({here:.0f} ms in the scene above):")
+    print(f"  {'scene':<11} {'triangles':>11} {'first':>8} {'warm':>8} {'edited':>8} {'forecast':>9} {'memory':>9}")
+    for kind, r in large.items():
+        print(f"  {kind:<11} {r['triangles']:>11,} {r['first_sample_s'] * 1000:>6.0f}ms "
+              f"{r['warm_sample_s'] * 1000:>6.0f}ms {r['after_edit_sample_s'] * 1000:>6.0f}ms "
+              f"{r['warm_forecast_s'] * 1000:>7.0f}ms "
+              f"{r['memory_increase_mb']:>6.0f} MB")
     return 0
+
+
+def large_command(opts) -> int:
+    """One large scene (--scene), timed in this process; its report is the last line printed."""
+    import bpy
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    api = load_api(bpy, opts.extension)
+    built = large_scene_bench.build_large_scene(bpy, api, opts.scene, seed=opts.seed)
+    print(json.dumps(large_scene_bench.time_large_scene(bpy, api, built)))
+    return 0
+
+
+def _large_scene(opts, kind: str) -> dict:
+    cmd = [sys.executable, "-m", "contact_forecast_addon.dev.run", "large", "--scene", kind, "--seed", str(opts.seed),
+           "--threads", str(opts.threads), "--out", os.path.join(opts.out, f"large_{kind}")]
+    if opts.extension:
+        cmd += ["--extension", opts.extension]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
+    if proc.returncode != 0:
+        raise RuntimeError(f"the large scene {kind!r} failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-3000:]}")
+    return json.loads([line for line in proc.stdout.splitlines() if line.startswith("{")][-1])
 
 
 def _cold_forecast(opts, blend: str, rig: str, frame: int) -> dict:
@@ -90,7 +121,9 @@ def _cold_forecast(opts, blend: str, rig: str, frame: int) -> dict:
 def run_dev_tool(argv=None) -> int:
     """The command line: `demo` or `bench`, with the extension zip to install and the output folder."""
     ap = argparse.ArgumentParser(prog="python -m contact_forecast_addon.dev.run", description=__doc__.split("\n")[0])
-    ap.add_argument("what", choices=["demo", "bench"])
+    ap.add_argument("what", choices=["demo", "bench", "large"])
+    ap.add_argument("--scene", choices=large_scene_bench.SCENES, default="instances",
+                    help="large: which large scene to time (bench runs each)")
     ap.add_argument("--extension", help="the built extension zip to install (default: the installed one)")
     ap.add_argument("--out", required=True, help="folder for the .blend, renders and reports")
     ap.add_argument("--seed", type=int, default=0)
@@ -100,7 +133,7 @@ def run_dev_tool(argv=None) -> int:
     os.makedirs(opts.out, exist_ok=True)
     os.environ["OMP_NUM_THREADS"] = str(opts.threads)
     isolate_user_resources(os.path.join(opts.out, "blender_user"))
-    return demo_command(opts) if opts.what == "demo" else bench_command(opts)
+    return {"demo": demo_command, "bench": bench_command, "large": large_command}[opts.what](opts)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,7 @@ STEPS = ("read_past", "sample_scene", "contact_maps", "contact_net", "motion_net
          "contact_cleanup", "keying", "contact_empties", "preview", "total")
 
 
-def _ground(bpy, centre, size: float, levels: int, collection):
+def ground_plane(bpy, centre, size: float, levels: int, collection):
     mesh = bpy.data.meshes.new("Bench ground")
     h = size / 2
     cx, cy, cz = centre
@@ -69,7 +69,7 @@ def build_bench_scene(bpy, api, seed: int = 0, ground_levels: int = 9, prop_subd
     extra = bpy.data.collections.new("Bench geometry")
     scene.collection.children.link(extra)
     root = world.joints[world.forecast_frame, 0]
-    _ground(bpy, (root[0], root[1], -0.02), 12.0, ground_levels, extra)
+    ground_plane(bpy, (root[0], root[1], -0.02), 12.0, ground_levels, extra)
     props = _prop_collection(bpy, prop_subdivisions)
     rng = np.random.default_rng(seed)
     for i in range(instances):

@@ -20,7 +20,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ForecastError
-from .mesh_tables import FAR, MeshTable, Placement, build_table, draw_points, exact_triangles, near_blocks
+from .mesh_tables import (
+    FAR,
+    MeshTable,
+    Placements,
+    build_table,
+    draw_points,
+    exact_triangles,
+    near_blocks,
+    quad_triangles,
+)
 from .surface_sampler import SphereSurfaceSampler
 
 
@@ -55,14 +64,14 @@ def _collection_objects(collection) -> set:
     return set(collection.all_objects) if collection is not None else set()
 
 
-def _box_near(corners_local: np.ndarray, matrix: np.ndarray, center: np.ndarray, radius: float) -> bool:
-    """Whether the box may reach within `radius` of `center`; a box that is not finite may."""
-    pts = corners_local @ matrix[:3, :3].T + matrix[:3, 3]
-    if not (np.abs(pts - center) < FAR).all():
-        return True
-    lo, hi = pts.min(0), pts.max(0)
+def _boxes_near(corners_local: np.ndarray, matrices: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:
+    """Which of the boxes (one local box, matrices [I, 4, 4]) may reach within `radius` of `center`; a
+    box that is not finite may."""
+    pts = np.einsum("ijk,ck->icj", matrices[:, :3, :3], corners_local) + matrices[:, None, :3, 3]   # [I, 8, 3]
+    far = ~(np.abs(pts - center) < FAR).all(axis=(1, 2))
+    lo, hi = pts.min(axis=1), pts.max(axis=1)
     gap = np.maximum(lo - center, 0) + np.maximum(center - hi, 0)
-    return float(gap @ gap) <= radius * radius
+    return far | (np.einsum("ij,ij->i", gap, gap) <= radius * radius)
 
 
 _TABLES: OrderedDict = OrderedDict()      # mesh key -> [MeshTable, the sampling that last used it]
@@ -85,15 +94,35 @@ def mesh_table(mesh) -> MeshTable:
     key = _table_key(mesh)
     entry = _TABLES.get(key)
     if entry is None:
-        co = np.empty(len(mesh.vertices) * 3, np.float32)
-        mesh.vertices.foreach_get("co", co)
-        idx = np.empty(len(mesh.loop_triangles) * 3, np.int32)
-        mesh.loop_triangles.foreach_get("vertices", idx)
-        entry = _TABLES[key] = [build_table(co.reshape(-1, 3), idx.reshape(-1, 3)), 0]
-        del co, idx
+        co, tris = mesh_arrays(mesh)
+        entry = _TABLES[key] = [build_table(co, tris), 0]
+        del co, tris
     entry[1] = _SAMPLINGS[0]
     _TABLES.move_to_end(key)
     return entry[0]
+
+
+def mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices [V, 3] and triangles [F, 3] of an evaluated mesh. Read through the mesh's attributes
+    (positions, corner vertices, the face of each loop triangle), which are fast to read, and split
+    into triangles here where every face has 3 or 4 corners; else Blender's own loop triangles (ten
+    times slower to read: 3 s for 8 M triangles)."""
+    co = np.empty(len(mesh.vertices) * 3, np.float32)
+    position = mesh.attributes.get("position")
+    (position.data if position is not None else mesh.vertices).foreach_get(
+        "vector" if position is not None else "co", co)
+    co = co.reshape(-1, 3)
+    face_of = np.empty(len(mesh.loop_triangles), np.int32)
+    mesh.loop_triangle_polygons.foreach_get("value", face_of)
+    corners = np.empty(len(mesh.loops), np.int32)
+    corner_vert = mesh.attributes.get(".corner_vert")
+    (corner_vert.data if corner_vert is not None else mesh.loops).foreach_get(
+        "value" if corner_vert is not None else "vertex_index", corners)
+    tris = quad_triangles(corners, face_of, co, len(mesh.polygons))
+    if tris is None:
+        tris = np.empty(len(mesh.loop_triangles) * 3, np.int32)
+        mesh.loop_triangles.foreach_get("vertices", tris)
+    return co, tris.reshape(-1, 3)
 
 
 def _drop_idle_tables() -> None:
@@ -124,8 +153,8 @@ def sample_scene(context, armature, center, radius: float, count: int, seed: int
     center = np.asarray(center, np.float64)
     rng = np.random.default_rng(seed)
     sampler = SphereSurfaceSampler(np.zeros(3), radius, count, rng)      # about `center`
-    drawn_places, drawn_blocks = [], []
-    used, excluded, bad, candidates = set(), set(), set(), 0
+    meshes: dict = {}                   # evaluated mesh pointer -> (mesh, [matrices], [names], [sources])
+    excluded, candidates = set(), 0
     for inst in depsgraph.object_instances:
         ob = inst.object
         if ob.type != 'MESH':
@@ -147,33 +176,42 @@ def sample_scene(context, armature, center, radius: float, count: int, seed: int
         if ownership.is_forecast_part(source) or ownership.is_forecast_part(owner):
             continue                    # a forecast's own preview is not scene
         candidates += 1
-        matrix = np.array(inst.matrix_world, np.float64)
-        corners = np.array([tuple(c) for c in ob.bound_box], np.float64)
-        if not _box_near(corners, matrix, center, radius):
-            continue
         mesh = ob.data
-        if mesh is None or len(mesh.polygons) == 0:
+        if mesh is None:
+            continue
+        entry = meshes.get(mesh.as_pointer())
+        if entry is None:
+            corners = np.array([tuple(c) for c in ob.bound_box], np.float64)
+            entry = meshes[mesh.as_pointer()] = (mesh, corners, [], [], [])
+        entry[2].append(np.array(inst.matrix_world, np.float64))
+        entry[3].append(owner.name if inst.is_instance else source.name)
+        entry[4].append(source.name)
+    used, bad, groups, pairs = set(), set(), [], []
+    for mesh, corners, matrices, names, sources in meshes.values():
+        matrices = np.stack(matrices)
+        near = _boxes_near(corners, matrices, center, radius)
+        near &= np.abs(np.linalg.det(matrices[:, :3, :3])) > 1e-30        # not scaled flat to nothing
+        if not near.any() or len(mesh.polygons) == 0:
             continue
         table = mesh_table(mesh)
         if table.bad:
-            bad.add(source.name)
-        if abs(np.linalg.det(matrix[:3, :3])) < 1e-30:
-            continue                    # scaled flat to nothing: no area
-        place = Placement(table, matrix[:3, :3], matrix[:3, 3] - center,  # float64 before any float32
-                          owner.name if inst.is_instance else source.name)
-        drawn, exact = near_blocks(place, radius)
-        if len(exact):
-            before = sampler.area
-            sampler.add_corners(*exact_triangles(place, exact))
-            if sampler.area > before:
-                used.add(place.name)
-        if len(drawn):
-            drawn_places.append(place)
-            drawn_blocks.append(drawn)
-    if drawn_places:
-        points, area, came_from = draw_points(drawn_places, drawn_blocks, radius, count, rng)
+            bad.update(sources[i] for i in np.flatnonzero(near))
+        group = Placements(table, matrices[near, :3, :3], matrices[near, :3, 3] - center,   # float64 first
+                           [names[i] for i in np.flatnonzero(near)])
+        drawn, exact = near_blocks(group, radius)
+        if len(exact[0]):
+            for i in np.unique(exact[0]):
+                before = sampler.area
+                sampler.add_corners(*exact_triangles(group, exact[0][exact[0] == i], exact[1][exact[0] == i]))
+                if sampler.area > before:
+                    used.add(group.names[i])
+        if len(drawn[0]):
+            groups.append(group)
+            pairs.append(drawn)
+    if groups:
+        points, area, came_from = draw_points(groups, pairs, radius, count, rng)
         sampler.add_points(points, area)
-        used.update(drawn_places[i].name for i in came_from)
+        used.update(came_from)
     _drop_idle_tables()
     return SceneSample(points=sampler.points().astype(np.float64) + center, objects=sorted(used), area=sampler.area,
                        candidates=candidates, seconds=time.perf_counter() - t0, excluded=sorted(excluded),

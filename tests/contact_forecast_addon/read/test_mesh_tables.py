@@ -23,13 +23,14 @@ def grid(size: float, cuts: int, x: float = 0.0, z: float = 0.0):
 
 
 def place(table, linear=np.eye(3), offset=(0.0, 0.0, 0.0), name="mesh"):
-    return tables.Placement(table, np.asarray(linear, float), np.asarray(offset, float), name)
+    """One instance of `table`."""
+    return tables.Placements(table, np.asarray(linear, float)[None], np.asarray(offset, float)[None], [name])
 
 
-def draw(places, radius, count=8000, seed=0):
-    blocks, exact = zip(*(tables.near_blocks(p, radius) for p in places))
-    assert all(len(e) == 0 for e in exact)
-    return tables.draw_points(list(places), list(blocks), radius, count, np.random.default_rng(seed))
+def draw(groups, radius, count=8000, seed=0):
+    drawn, exact = zip(*(tables.near_blocks(g, radius) for g in groups))
+    assert all(len(e[0]) == 0 for e in exact)
+    return tables.draw_points(list(groups), list(drawn), radius, count, np.random.default_rng(seed))
 
 
 def test_fine_and_coarse_triangles_get_the_same_density_per_area():
@@ -37,7 +38,7 @@ def test_fine_and_coarse_triangles_get_the_same_density_per_area():
     coarse = place(tables.build_table(*grid(1.0, 1, x=0.6)), name="coarse")      # 2 triangles
     points, area, used = draw([fine, coarse], radius=10.0)
     assert area == pytest.approx(2.0, rel=1e-6)                   # both inside: every draw kept
-    assert used == [0, 1]
+    assert used == {"fine", "coarse"}
     share = np.mean(points[:, 0] < 0)
     assert share == pytest.approx(0.5, abs=3 * np.sqrt(0.25 / len(points)) + 0.005)
     # uniform within each square too: a quarter of each square's points in each quadrant
@@ -48,7 +49,7 @@ def test_fine_and_coarse_triangles_get_the_same_density_per_area():
 def test_only_the_blocks_near_the_sphere_are_drawn_and_the_area_is_what_it_cuts():
     table = tables.build_table(*grid(10.0, 300))                  # 180,000 triangles, 44 blocks
     drawn, exact = tables.near_blocks(place(table), 1.0)
-    assert len(exact) == 0 and 0 < len(drawn) < len(table.block_area) / 3
+    assert len(exact[0]) == 0 and 0 < len(drawn[0]) < len(table.block_area) / 3
     points, area, _ = draw([place(table)], radius=1.0)
     assert len(points) == 8000
     assert np.linalg.norm(points, axis=1).max() <= 1.0 + 1e-9
@@ -59,10 +60,10 @@ def test_only_the_blocks_near_the_sphere_are_drawn_and_the_area_is_what_it_cuts(
 
 def test_a_non_uniform_scale_is_drawn_by_world_area():
     table = tables.build_table(*grid(1.0, 20))
-    stretched = place(table, np.diag([1.0, 3.0, 1.0]), (-0.8, 0, 0))          # 3 m² in the world
     tilted = np.array([[1.0, 0.0, 0.0], [0.0, 0.6, -0.8], [0.0, 0.8, 0.6]]) @ np.diag([1.0, 1.0, 2.0])
-    plain = place(table, tilted, (0.8, 0, 0))                     # scaled across its plane only: 1 m²
-    points, area, _ = draw([stretched, plain], radius=10.0, count=20000)
+    both = tables.Placements(table, np.stack([np.diag([1.0, 3.0, 1.0]), tilted]),    # 3 m², and 1 m²:
+                             np.array([(-0.8, 0, 0), (0.8, 0, 0)]), ["stretched", "plain"])  # scaled off its plane
+    points, area, _ = draw([both], radius=10.0, count=20000)
     assert area == pytest.approx(4.0, rel=0.03)
     assert np.mean(points[:, 0] < 0) == pytest.approx(0.75, abs=0.015)
 
@@ -78,8 +79,8 @@ def test_a_mirrored_and_rotated_instance_lands_where_its_matrix_puts_it():
 def test_triangles_as_large_as_the_sphere_go_to_the_exact_path():
     table = tables.build_table(*grid(1000.0, 1))
     drawn, exact = tables.near_blocks(place(table), 1.0)
-    assert len(drawn) == 0 and list(exact) == [0]
-    v0, v1, v2 = tables.exact_triangles(place(table, offset=(0, 0, -0.25)), exact)
+    assert len(drawn[0]) == 0 and list(exact[1]) == [0]
+    v0, v1, v2 = tables.exact_triangles(place(table, offset=(0, 0, -0.25)), *exact)
     assert v0.shape == (2, 3) and np.allclose(v0[:, 2], -0.25)
 
 
@@ -91,4 +92,4 @@ def test_far_blocks_give_nothing_and_bad_vertices_are_left_out():
     assert table.bad and len(table.triangles) < len(tris)
     assert np.isfinite(table.cum_area).all()
     drawn, exact = tables.near_blocks(place(table, offset=(50.0, 0, 0)), 1.0)
-    assert len(drawn) == 0 and len(exact) == 0
+    assert len(drawn[0]) == 0 and len(exact[0]) == 0

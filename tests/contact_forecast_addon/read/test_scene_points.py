@@ -190,3 +190,24 @@ def test_linked_duplicates_are_sampled_where_each_one_is(blender, blender_scene)
         if ob.type == 'MESH' and ob.data == first.data:
             near = np.abs(s.points - np.array(ob.location)).max(axis=1) <= 0.1 + 1e-5
             assert near.sum() > 300, ob.name
+
+
+def test_triangles_read_fast_are_blenders_own(blender, blender_scene):
+    """Faces of 3 and 4 corners are split from the mesh's corner vertices (fast to read); they are the
+    loop triangles Blender makes, concave quads included; a face of 5 corners takes Blender's own."""
+    bpy = blender.bpy
+    ss = blender.submodule("contact_forecast_addon.read.scene_points")
+    verts = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0),           # a square
+             (2, 0, 0), (3, 0, 0), (2.3, 0.3, 0), (2, 1, 0),       # concave at corner 2
+             (4, 0, 0), (4.7, 0.7, 0), (5, 0, 0), (5, 1, 0),       # concave at corner 1
+             (6, 0, 0), (7, 0, 0), (6.5, 1, 0),                    # a triangle
+             (8, 0, 0), (9, 0, 0), (9, 1, 0), (8.5, 1.5, 0), (8, 1, 0)]   # a pentagon
+    faces = [(0, 1, 2, 3), (4, 5, 6, 7), (8, 9, 10, 11), (12, 13, 14)]
+    for with_pentagon in (False, True):
+        mesh = bpy.data.meshes.new("Mixed")
+        mesh.from_pydata(verts, [], faces + ([(15, 16, 17, 18, 19)] if with_pentagon else []))
+        mesh.calc_loop_triangles()
+        own = np.empty(3 * len(mesh.loop_triangles), np.int32)
+        mesh.loop_triangles.foreach_get("vertices", own)
+        _, tris = ss.mesh_arrays(mesh)
+        assert sorted(map(sorted, tris.tolist())) == sorted(map(sorted, own.reshape(-1, 3).tolist()))
