@@ -28,15 +28,17 @@ lint: $(STAMP)
 	$(PY) -m pylint --disable=all --enable=duplicate-code --min-similarity-lines=8 --score=n \
 	  contact_forecast_addon model tests
 
-# One venv per LTS wheel under build/; numpy < 2 as those wheels need, torch from the pinned build.
+# One venv per LTS wheel under build/; numpy < 2 as those wheels need, and no PyTorch: there the Blender
+# suite runs on the add-on's numpy engine, as a user's Blender does (the bpy 5.0 venv keeps torch).
 test-lts:
 	@set -e; for v in $(LTS_BPY); do \
 	  venv=build/bpy-$$v; \
-	  if [ ! -f $$venv/.installed ]; then \
+	  if [ ! -f $$venv/.installed-numpy ]; then \
 	    $(PYTHON) -m venv $$venv; \
 	    $$venv/bin/python -m pip install --quiet --upgrade pip; \
-	    $$venv/bin/python -m pip install --quiet "bpy==$$v" "numpy>=1.26,<2" pytest torch==2.13.0; \
-	    touch $$venv/.installed; \
+	    $$venv/bin/python -m pip install --quiet "bpy==$$v" "numpy>=1.26,<2" pytest; \
+	    $$venv/bin/python -m pip uninstall --quiet --yes torch; \
+	    touch $$venv/.installed-numpy; \
 	  fi; \
 	  echo "== bpy $$v =="; \
 	  $$venv/bin/python -m pytest -q -p no:cacheprovider $(BLENDER_TESTS); \

@@ -30,6 +30,7 @@ from .settings import AUTO, ForecastSettings, settings_problem
 from .write.apply import apply_forecast, objects_sharing_action
 from .write.contacts import preview_joint_index, show_contacts
 from .write.keys import key_forecast
+from .write.motion_paths import path_bones, restore_motion_paths, show_motion_paths
 
 __all__ = ["ForecastSettings", "ForecastResult", "ForecastError", "forecast", "key_prediction",
            "clear", "clear_orphaned", "has_orphaned", "apply", "sharing_the_action", "has_forecast",
@@ -79,7 +80,7 @@ def forecast(context, armature, frame: int | None = None, settings: ForecastSett
     t_start = time.perf_counter()
     report(0.0, "Loading the model")
     forecaster = load_forecaster(context, settings)
-    from ..model.contact import contact_threshold  # the model needs torch: only once it was found
+    from ..model.contact import contact_threshold  # the model is imported on first use
     meta = forecaster.meta
     prep = prepare_shot(context, armature, frame, settings.joint_map, _frames_to_key(settings, meta.future),
                         meta.fps)
@@ -123,6 +124,7 @@ def forecast(context, armature, frame: int | None = None, settings: ForecastSett
     result.network_joints = out.joints / mpu
     report(0.9, "Showing the contacts")
     show_contacts(context, prep, result, settings, meta.fps, mpu, preview_joint)
+    _show_paths(context, prep, result, settings)
     result.timings["total"] = time.perf_counter() - t_start
     report(1.0, "Done")
     return result
@@ -131,7 +133,7 @@ def forecast(context, armature, frame: int | None = None, settings: ForecastSett
 def key_prediction(context, armature, joints, contact_points=None, frame: int | None = None,
                    settings: ForecastSettings | None = None, fps: float = 30.0, past: int = 30,
                    contact_maps=None, scene_points=None) -> ForecastResult:
-    """Key a given prediction on `armature` exactly as a forecast is keyed (no network, no torch):
+    """Key a given prediction on `armature` exactly as a forecast is keyed (no network):
     joints [T, 22, 3] world space in scene units at `fps`, frames 1..T after `frame`; contact_points
     [T, 22, 4] (x, y, z in scene units, flag) for the contact cleanup and the contact empties;
     contact_maps [T, 22, N] with scene_points [N, 3] (world, scene units) for the contact-map preview."""
@@ -167,7 +169,21 @@ def key_prediction(context, armature, joints, contact_points=None, frame: int | 
     if contact_maps is not None:
         result.contact_maps, result.scene_points = contact_maps, scene_points
     show_contacts(context, prep, result, settings, fps, window.metres_per_unit, preview_joint)
+    _show_paths(context, prep, result, settings)
     return result
+
+
+def _show_paths(context, prep, result, settings) -> None:
+    """Motion paths of the root, feet and hands over the keyed frames (or the user's own back)."""
+    if not settings.motion_paths:
+        restore_motion_paths(context, prep.obj)
+        return
+    t0 = time.perf_counter()
+    warning = show_motion_paths(context, prep.obj, path_bones(prep.obj, prep.jmap.bones),
+                                int(result.frames[0]) - 1, int(result.frames[-1]))
+    if warning:
+        result.warnings.append(warning)
+    result.timings["motion_paths"] = time.perf_counter() - t0
 
 
 def has_forecast(armature) -> bool:
@@ -182,6 +198,7 @@ def clear(context, armature) -> str:
     message = user_keys.kept_message(obj, kept) if kept else ""
     if not ownership.remove_forecast(obj):
         raise ForecastError(f"Armature {obj.name!r} shows no forecast: there is nothing to clear")
+    restore_motion_paths(context, obj)
     return message
 
 
@@ -200,7 +217,9 @@ def apply(context, armature, key_step: int = 1) -> int:
     """Write the forecast into the user's own action (a key every `key_step` frames, and on the
     last frame), then clear it. Returns how many keys were written. Creates the user's action when
     the rig had none."""
-    return apply_forecast(armature, key_step)
+    written = apply_forecast(armature, key_step)
+    restore_motion_paths(context, armature_object(armature))
+    return written
 
 
 def sharing_the_action(context, armature) -> list[str]:

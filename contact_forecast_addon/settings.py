@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 AUTO = "AUTO"
 DEVICES = ("auto", "cpu", "cuda", "mps")
+BACKENDS = ("auto", "numpy", "torch")
 
 
 @dataclass(frozen=True)
@@ -55,9 +56,13 @@ SETTINGS = (
     Setting("blend_frames", int, 8, "Blend Frames",
             "Model frames over which the forecast eases out of the last observed pose",
             minimum=0, maximum=60, panel=False, flag="--blend-frames", metavar="N"),
+    Setting("backend", str, "", "Backend",
+            "What runs the networks: auto (the built-in numpy engine, PyTorch for a GPU device), numpy or "
+            "torch (PyTorch installed); empty: the add-on's preferences",
+            panel=False, flag="--backend", choices=BACKENDS),
     Setting("device", str, "", "Device",
-            "Where the networks run: auto, cpu, cuda or mps; empty: the add-on's preferences",
-            panel=False, flag="--device", choices=DEVICES),
+            "Where PyTorch runs the networks: auto, cpu, cuda or mps (the numpy engine runs on the CPU); "
+            "empty: the add-on's preferences", panel=False, flag="--device", choices=DEVICES),
     Setting("contact_weights", str, "", "Contact Weights",
             "Contact network weights (.safetensors); empty: the preferences' file, else the shipped weights",
             panel=False, flag="--contact-weights", file_path=True, metavar="FILE"),
@@ -80,6 +85,9 @@ SETTINGS = (
     Setting("preview_joint", str, "", "Preview Joint",
             "The model joint whose contact map the preview shows (e.g. left_foot); empty: the largest over "
             "all joints", flag="--preview-joint", ui="joint", metavar="JOINT"),
+    Setting("motion_paths", bool, True, "Motion Paths",
+            "Blender's motion paths of the root, the feet and the hands over the forecast; Clear and Apply "
+            "bring back the rig's own paths and selection", flag="--motion-paths"),
 )
 
 BY_NAME = {s.name: s for s in SETTINGS}

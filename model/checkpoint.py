@@ -63,11 +63,14 @@ class CheckpointMeta:
 
 def save_checkpoint(path: str | os.PathLike, state_dict: dict,
                     meta: CheckpointMeta) -> None:
-    """Write tensors and metadata; the file is written beside and then renamed, never half-written."""
+    """Write tensors (torch or numpy) and metadata; the file is written beside and then renamed, never
+    half-written."""
     header: dict = {"__metadata__": {_META_KEY: json.dumps(meta.to_dict(), sort_keys=True)}}
     blobs, offset = [], 0
     for name in sorted(state_dict):
-        arr = state_dict[name].detach().cpu().contiguous().numpy()   # keeps 0-d shapes
+        arr = state_dict[name]
+        # torch tensors or numpy arrays (a checkpoint written without torch); both keep 0-d shapes
+        arr = np.asarray(arr, order="C") if isinstance(arr, np.ndarray) else arr.detach().cpu().contiguous().numpy()
         if arr.dtype not in _NAMES:
             raise TypeError(f"cannot store tensor {name!r} of dtype {arr.dtype}")
         raw = arr.astype(arr.dtype.newbyteorder("<"), copy=False).tobytes()

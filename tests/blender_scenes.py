@@ -152,20 +152,42 @@ def fcurve_snapshot(bpy, action) -> dict:
 
 
 def write_checkpoints(folder: Path, num_points: int = 256, seed: int = 0) -> tuple[Path, Path]:
-    """Small randomly initialised contact and motion checkpoints (the model's lite networks)."""
-    import torch
-
+    """Small randomly initialised contact and motion checkpoints (the model's lite networks), written
+    without torch (the LTS test environments have none): PyTorch's default initialisation drawn with
+    numpy, in the layout torch's state_dict has (`model.engine.state_layout`)."""
     from model.checkpoint import CheckpointMeta, save_checkpoint
-    from model.contact_net import ContactNet, ContactNetConfig
-    from model.motion_net import MotionNet, MotionNetConfig
+    from model.configs import ContactNetConfig, MotionNetConfig
+    from model.engine import state_layout
 
-    torch.manual_seed(seed)
-    contact, motion = ContactNet(ContactNetConfig.lite()), MotionNet(MotionNetConfig.lite())
+    rng = np.random.default_rng(seed)
+    configs = {"contact": ContactNetConfig.lite(), "motion": MotionNetConfig.lite()}
+    # the residual heads start near zero (model.layers.init_small)
+    small = {"contact": ("out_mlp.2",), "motion": ("g_w4", "out_mlp")}
     paths = folder / "contact.safetensors", folder / "motion.safetensors"
-    for path, net, stage in zip(paths, (contact, motion), ("contact", "motion")):
-        save_checkpoint(path, net.state_dict(), CheckpointMeta(stage=stage, config=net.config.to_dict(),
-                                                               skeleton="smplx22", num_points=num_points))
+    for path, (stage, config) in zip(paths, configs.items()):
+        layout = state_layout(config)
+        state = {name: initial_value(name, shape, layout, rng, small[stage]) for name, shape in layout.items()}
+        save_checkpoint(path, state, CheckpointMeta(stage=stage, config=config.to_dict(), skeleton="smplx22",
+                                                    num_points=num_points))
     return paths
+
+
+def initial_value(name: str, shape: tuple, layout: dict, rng, small: tuple) -> np.ndarray:
+    """What torch.nn initialises an array to: batch norms at identity, GRUs and layers uniform within
+    1/sqrt(fan-in) (biases by their layer's fan-in), the `small` layers normal with std 1e-4 and no bias."""
+    prefix, _, leaf = name.rpartition(".")
+    if leaf == "num_batches_tracked":
+        return np.zeros((), np.int64)
+    if f"{prefix}.running_mean" in layout:                     # a BatchNorm
+        return np.ones(shape, np.float32) if leaf in ("weight", "running_var") else np.zeros(shape, np.float32)
+    if prefix in small:
+        return (rng.normal(size=shape) * 1e-4 if leaf == "weight" else np.zeros(shape)).astype(np.float32)
+    if leaf.startswith(("weight_", "bias_")):                  # GRU gates: 1/sqrt(hidden)
+        fan_in = layout[f"{prefix}.{leaf.replace('bias_', 'weight_').replace('weight_ih', 'weight_hh')}"][1]
+    else:
+        fan_in = int(np.prod(layout[f"{prefix}.weight"][1:]))
+    bound = 1.0 / np.sqrt(fan_in)
+    return rng.uniform(-bound, bound, size=shape).astype(np.float32)
 
 
 def evaluated_heads(bpy, obj, frame, names=None) -> np.ndarray:

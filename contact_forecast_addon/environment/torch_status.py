@@ -67,26 +67,29 @@ def torch_version_problem() -> str | None:
     return None
 
 
-def torch_missing_message() -> str:
-    return ("PyTorch is not installed in Blender's Python, and the forecast needs it: open "
-            "Preferences › Add-ons › Contact Forecast and use Install PyTorch (offline: choose a torch "
-            "wheel file or folder)")
+def torch_missing_message(backend: str = "torch", device: str = "auto") -> str:
+    """Why a forecast that asked for PyTorch cannot run, and the two ways out."""
+    asked = f"the {device.upper()} device" if device in ("cuda", "mps") else "the PyTorch backend"
+    return (f"{asked[0].upper() + asked[1:]} was chosen, but PyTorch is not installed in Blender's Python: "
+            "choose Backend Auto (the built-in numpy engine needs nothing else) in Preferences › Add-ons › "
+            "Contact Forecast, or use Install PyTorch there (offline: choose a torch wheel file or folder)")
 
 
 def torch_status() -> str:
-    """One line for the UI: whether the forecast can run, and what to do when it cannot."""
+    """One line for the UI: which engines can run the forecast."""
     if torch_available():
         version = torch_version()
-        return f"PyTorch {version}: available" if version else "PyTorch: available"
-    return "PyTorch: not found (install it in the add-on's preferences)"
+        return f"PyTorch {version}: available (numpy engine built in)" if version else \
+            "PyTorch: available (numpy engine built in)"
+    return "Forecast engine: numpy (built in); PyTorch not installed (optional, for a GPU)"
 
 
 @functools.cache
 def known_skeleton_names() -> tuple[str, ...]:
     """Names of the model skeletons, read from the model package bundled in this extension.
 
-    Raises ImportError when the model cannot be imported (it needs torch and numpy).
+    Raises ImportError when the model cannot be imported (it needs numpy).
     """
-    from ...model.skeleton import SKELETONS  # lazy: the model imports torch
+    from ...model.skeleton import SKELETONS  # lazy: the model is imported on first use
 
     return tuple(SKELETONS)

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import bpy
 
-from ..environment import torch_status as status
 from .properties import settings_of
 
 
@@ -19,8 +18,6 @@ class VIEW3D_PT_contact_forecast(bpy.types.Panel):
 
         layout = self.layout
         panel = settings_of(context)
-        if not status.torch_available():
-            layout.label(text=status.torch_status(), icon='ERROR')
         layout.prop(panel, "armature")
         layout.prop(panel, "joint_map")
         if panel.joint_map == 'FILE':

@@ -1,4 +1,5 @@
-"""Add-on preferences (Edit > Preferences > Add-ons > Contact Forecast): PyTorch, device, weights."""
+"""Add-on preferences (Edit > Preferences > Add-ons > Contact Forecast): the engine, PyTorch (optional),
+device, weights."""
 import bpy
 
 from .. import ADDON_PACKAGE
@@ -16,10 +17,16 @@ class ContactForecastPreferences(bpy.types.AddonPreferences):
     # Extensions are addressed by their full module name, bl_ext.<repository>.contact_forecast.
     bl_idname = ADDON_PACKAGE
 
+    backend: bpy.props.EnumProperty(
+        name="Backend", default='AUTO',
+        items=[('AUTO', "Auto", "The built-in numpy engine; PyTorch where a CUDA or MPS device is chosen"),
+               ('NUMPY', "numpy", "The built-in engine on the CPU: needs nothing beyond Blender"),
+               ('TORCH', "PyTorch", "PyTorch on the device below (PyTorch must be installed)")])
     device: bpy.props.EnumProperty(
         name="Device", default='AUTO',
-        items=[('AUTO', "Auto", "CUDA, then Apple MPS, then the CPU"), ('CPU', "CPU", ""),
-               ('CUDA', "CUDA", "An NVIDIA GPU"), ('MPS', "MPS", "An Apple GPU")])
+        items=[('AUTO', "Auto", "With PyTorch: CUDA, then Apple MPS, then the CPU; else the numpy engine"),
+               ('CPU', "CPU", ""), ('CUDA', "CUDA", "An NVIDIA GPU (PyTorch)"),
+               ('MPS', "MPS", "An Apple GPU (PyTorch)")])
     contact_weights: bpy.props.StringProperty(
         name="Contact Weights", subtype='FILE_PATH',
         description="A contact network checkpoint (.safetensors); empty: the weights shipped with the add-on")
@@ -37,14 +44,19 @@ class ContactForecastPreferences(bpy.types.AddonPreferences):
 
         layout = self.layout
         layout.label(text=f"Contact Forecast {status.addon_version()}")
-        layout.label(text=status.torch_status(),
-                     icon='CHECKMARK' if status.torch_available() else 'ERROR')
+        layout.label(text=status.torch_status(), icon='CHECKMARK')
         problem = status.torch_version_problem()
         if problem:
             layout.label(text=problem, icon='ERROR')
 
         box = layout.box()
-        box.label(text="Install PyTorch (into the add-on's own folder, for this Python)")
+        box.prop(self, "backend")
+        row = box.row()
+        row.enabled = status.torch_available() and self.backend != 'NUMPY'
+        row.prop(self, "device")
+
+        box = layout.box()
+        box.label(text="Install PyTorch: optional, for a GPU (into the add-on's own folder, for this Python)")
         box.prop(self, "install_source")
         variant = {v.id: v for v in torch_install.variants()}.get(self.install_source)
         if variant is not None:
@@ -62,6 +74,5 @@ class ContactForecastPreferences(bpy.types.AddonPreferences):
             box.label(text=self.install_status)
 
         box = layout.box()
-        box.prop(self, "device")
         box.prop(self, "contact_weights")
         box.prop(self, "motion_weights")

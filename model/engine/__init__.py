@@ -16,9 +16,10 @@ from ..configs import ContactNetConfig, MotionNetConfig
 from . import threads  # noqa: F401  (engine.threads.set_blas_threads)
 from .contact import contact_points, past_coefficients
 from .contact_net import ContactNet, numpy_problem
+from .layers import Weights
 from .motion_net import MotionNet
 
-__all__ = ["ContactNet", "MotionNet", "NumpyRunner", "build_network", "numpy_problem"]
+__all__ = ["ContactNet", "MotionNet", "NumpyRunner", "build_network", "numpy_problem", "state_layout"]
 
 
 def build_network(meta: CheckpointMeta, arrays: dict, path) -> ContactNet | MotionNet:
@@ -28,6 +29,18 @@ def build_network(meta: CheckpointMeta, arrays: dict, path) -> ContactNet | Moti
     except (TypeError, ValueError) as e:
         raise CheckpointError(f"checkpoint {path}: its config cannot build a network ({e})") from None
     return (ContactNet if meta.stage == "contact" else MotionNet)(config, arrays, path)
+
+
+def state_layout(config: ContactNetConfig | MotionNetConfig) -> dict:
+    """The arrays a checkpoint of this config holds, name -> shape, as torch's state_dict names them
+    (BatchNorm step counts included, shape ()): to write checkpoints without torch."""
+    record: dict = {}
+    weights = Weights({}, "<layout>", record=record)
+    if isinstance(config, ContactNetConfig):
+        ContactNet(config, weights)
+    else:
+        MotionNet(config, weights)
+    return record
 
 
 class NumpyRunner:

@@ -33,7 +33,7 @@ class ContactNet:
             raise CheckpointError(f"checkpoint {path}: {problem}")
         self.config = c = config
         self.state = arrays
-        w = Weights(arrays, path)
+        w = arrays if isinstance(arrays, Weights) else Weights(arrays, path)
         frames = c.past + c.future
         self.dct_past = padded_dct(dct_matrix(frames)[:c.dct_n], c.past).astype(np.float32)   # [L, P]
         self.idct_l = idct_matrix(frames)[:, :c.dct_n].astype(np.float32)     # [P+T, L]

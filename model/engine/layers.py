@@ -17,14 +17,18 @@ class Weights:
     naming the file, as `checkpoint.load_state` refuses it for torch.
     """
 
-    def __init__(self, arrays: dict, path):
+    def __init__(self, arrays: dict, path, record: dict | None = None):
         self.arrays = dict(arrays)
         self.path = path
         self.taken: set = set()
         self.missing: list = []
         self.wrong: list = []
+        self.record = record          # a dict: every name taken -> its shape (`engine.state_layout`)
 
     def take(self, name: str, shape: tuple) -> np.ndarray:
+        if self.record is not None:
+            self.record[name] = tuple(shape)
+            return np.zeros(shape)
         arr = self.arrays.get(name)
         self.taken.add(name)
         if arr is None:
@@ -37,6 +41,8 @@ class Weights:
 
     def done(self) -> None:
         """Raise CheckpointError for missing, unexpected or wrongly shaped arrays."""
+        if self.record is not None:
+            return
         unexpected = sorted(k for k in set(self.arrays) - self.taken if not k.endswith(".num_batches_tracked"))
         parts = [f"{what} {', '.join(names[:5])}" for what, names in
                  (("missing", self.missing), ("unexpected", unexpected), ("wrong shapes", self.wrong)) if names]
@@ -63,6 +69,8 @@ def fold(weight: np.ndarray, b: np.ndarray, w: Weights, batch_norm: str | None, 
     BN(x W^T + b) = x (s W)^T + (b - mean) s + beta, s = gamma / sqrt(var + eps)."""
     n_out = b.shape[0]
     if batch_norm is not None:
+        if w.record is not None:                      # torch's BatchNorm also keeps a step count
+            w.record[f"{batch_norm}.num_batches_tracked"] = ()
         scale = w.take(f"{batch_norm}.weight", (n_out,)) / np.sqrt(w.take(f"{batch_norm}.running_var", (n_out,)) + eps)
         b = (b - w.take(f"{batch_norm}.running_mean", (n_out,))) * scale + w.take(f"{batch_norm}.bias", (n_out,))
         weight = weight * scale.reshape((n_out,) + (1,) * (weight.ndim - 1))

@@ -18,7 +18,7 @@ class MotionNet:
     def __init__(self, config: MotionNetConfig, arrays: dict, path="<arrays>"):
         self.config = c = config
         self.state = arrays
-        w = Weights(arrays, path)
+        w = arrays if isinstance(arrays, Weights) else Weights(arrays, path)
         j3, nh, nm = c.num_joints * 3, c.nh_rnn, c.nh_mlp
         cont_dim = c.num_joints * 4 if c.use_contact else 0
         self.x_enc = linear(w, "x_enc", j3, nh)

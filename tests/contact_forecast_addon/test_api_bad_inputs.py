@@ -234,27 +234,42 @@ def test_with_no_weights_files_chosen_the_shipped_weights_forecast(blender, shot
         prefs.contact_weights, prefs.motion_weights = saved
 
 
-def test_without_torch_the_addon_registers_and_says_what_to_do(extension_zip):
+def test_without_torch_the_addon_forecasts_on_its_numpy_engine_and_a_gpu_says_what_to_do(extension_zip):
+    """The zip is all a user needs: no PyTorch, the shipped weights, press Forecast."""
     result = run_in_blender(f"""
+import importlib
 import sys
 sys.modules["torch"] = None          # this Blender's Python has no PyTorch
+import blender_scenes as bs
 bpy.ops.extensions.package_install_files(filepath={str(extension_zip)!r}, repo="user_default",
                                          enable_on_install=True)
 module = "bl_ext.user_default.contact_forecast"
 result["enabled"] = module in bpy.context.preferences.addons
 result["panel"] = bpy.types.VIEW3D_PT_contact_forecast.is_registered
-import importlib
 status = importlib.import_module(module + ".contact_forecast_addon.environment.torch_status")
 result["status"] = status.torch_status()
+scene = bpy.context.scene
+scene.render.fps, scene.render.fps_base = 30, 1.0
+scene.frame_start, scene.frame_end = 1, 200
+rig = bs.build_rig(bpy)
+bs.key_walk(bpy, rig)
+bs.add_floor(bpy)
+scene.frame_set(60)
+before = len(bpy.data.actions)
+result["forecast"] = bpy.ops.contact_forecast.forecast(armature=rig.name) == {{'FINISHED'}}
+result["new_actions"] = len(bpy.data.actions) - before          # the forecast's own, its empties'
+result["torch_imported"] = sys.modules.get("torch") is not None
+bpy.context.preferences.addons[module].preferences.device = 'CUDA'
 try:
-    bpy.ops.contact_forecast.forecast()
+    bpy.ops.contact_forecast.forecast(armature=rig.name)
 except RuntimeError as e:
     result["error"] = str(e)
 """)
     assert result["enabled"] and result["panel"]
-    assert result["status"].startswith("PyTorch: not found")
-    assert "PyTorch is not installed in Blender's Python" in result["error"]
-    assert "Install PyTorch" in result["error"]
+    assert result["status"] == "Forecast engine: numpy (built in); PyTorch not installed (optional, for a GPU)"
+    assert result["forecast"] and result["new_actions"] > 0 and not result["torch_imported"]
+    assert "The CUDA device was chosen, but PyTorch is not installed in Blender's Python" in result["error"]
+    assert "choose Backend Auto" in result["error"] and "Install PyTorch" in result["error"]
 
 
 @pytest.mark.parametrize("change, message", [({"blend_frames": -5}, r"Blend Frames must be from 0 to 60 \(got -5\)"),

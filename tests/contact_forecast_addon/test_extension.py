@@ -32,7 +32,8 @@ def test_manifest_follows_the_platform_rules():
     assert data["type"] == "add-on"
     assert (data["blender_version_min"], data["blender_version_max"]) == ("4.2.0", "5.1.0")
     assert data["license"] == ["SPDX:GPL-3.0-or-later"]
-    for text in (data["tagline"], data["permissions"]["files"]):
+    assert set(data["permissions"]) == {"files", "network"}          # network: only Install PyTorch
+    for text in (data["tagline"], data["permissions"]["files"], data["permissions"]["network"]):
         assert 0 < len(text) <= 64 and text[-1].isalnum(), text
     license_text = (REPO_ROOT / "LICENSE").read_text()
     assert license_text.split()[:7] == ["GNU", "GENERAL", "PUBLIC", "LICENSE", "Version", "3,", "29"]
@@ -113,7 +114,6 @@ def test_addon_imports_the_model_bundled_in_the_extension(blender):
     status = blender.submodule("contact_forecast_addon.environment.torch_status")
 
     assert status.addon_version() == manifest()["version"]
-    assert status.torch_available()
     assert status.known_skeleton_names() == ("smplx22", "gtaim21")
     # The relative import reached the installed copy of the model, not the repository's.
     bundled = Path(sys.modules[f"{blender.module}.model.skeleton"].__file__)
@@ -124,17 +124,22 @@ def test_addon_imports_the_model_bundled_in_the_extension(blender):
 def test_panel_and_preferences_draw_version_torch_status_and_the_forecast_controls(blender, blender_scene):
     bpy = blender.bpy
     version = manifest()["version"]
-    torch_line = blender.submodule("contact_forecast_addon.environment.torch_status").torch_status()
-    assert torch_line.startswith("PyTorch 2.") and torch_line.endswith(": available")
+    status = blender.submodule("contact_forecast_addon.environment.torch_status")
+    torch_line = status.torch_status()
+    if status.torch_available():
+        assert torch_line.startswith("PyTorch 2.") and torch_line.endswith(": available (numpy engine built in)")
+    else:
+        assert torch_line == "Forecast engine: numpy (built in); PyTorch not installed (optional, for a GPU)"
     panel = SimpleNamespace(layout=RecordingLayout())
     bpy.types.VIEW3D_PT_contact_forecast.draw(panel, bpy.context)
     assert {"prop armature", "prop joint_map", "contact_forecast.forecast", "contact_forecast.clear",
             "contact_forecast.apply"} <= set(panel.layout.lines)
 
-    prefs = SimpleNamespace(layout=RecordingLayout(), install_source='LOCAL', install_status="")
+    prefs = SimpleNamespace(layout=RecordingLayout(), install_source='LOCAL', install_status="", backend='AUTO')
     type(bpy.context.preferences.addons[blender.module].preferences).draw(prefs, bpy.context)
     assert prefs.layout.lines[:2] == [f"Contact Forecast {version}", torch_line]
-    assert {"contact_forecast.install_torch", "prop device", "prop motion_weights"} <= set(prefs.layout.lines)
+    assert {"contact_forecast.install_torch", "prop backend", "prop device", "prop motion_weights"} <= \
+        set(prefs.layout.lines)
 
 
 def test_disable_unregisters_the_classes_and_enable_registers_them_again(blender):

@@ -2,6 +2,7 @@ import os
 import pickle
 from dataclasses import asdict
 
+import numpy as np
 import pytest
 import torch
 
@@ -182,3 +183,12 @@ def test_header_values_out_of_range_are_refused_before_anything_is_built(tmp_pat
     for read in (read_meta, read_checkpoint):
         with pytest.raises(CheckpointError, match=f"{p.name}.*({message})"):
             read(p)
+
+
+def test_numpy_arrays_are_written_as_tensors_are_0d_ones_too(tmp_path):
+    from model.checkpoint import read_arrays
+    p = tmp_path / "n.safetensors"
+    state = {"w": np.arange(6, dtype=np.float32).reshape(2, 3), "bn.num_batches_tracked": np.zeros((), np.int64)}
+    save_checkpoint(p, state, CheckpointMeta(stage="motion", config=MotionNetConfig().to_dict(), skeleton="smplx22"))
+    arrays, _ = read_arrays(p)
+    assert arrays["bn.num_batches_tracked"].shape == () and np.array_equal(arrays["w"], state["w"])

@@ -110,3 +110,14 @@ def test_weights_that_do_not_fit_are_refused_naming_the_file(shipped_checkpoints
     with pytest.raises(CheckpointError, match=r"c\.safetensors: does not fit its network: missing x_enc\.bias; "
                                               r"wrong shapes sa\.0\.mlp\.0\.weight"):
         engine.build_network(meta, arrays, "c.safetensors")
+
+
+@pytest.mark.parametrize("config", ["contact", "motion", "ablation"])
+def test_the_state_layout_is_torchs_state_dict(config):
+    from model.configs import MotionNetConfig
+    from model.contact_net import ContactNet
+    from model.motion_net import MotionNet
+    cfg = {"contact": ContactNetConfig.lite(), "motion": MotionNetConfig.lite(),
+           "ablation": MotionNetConfig(use_contact=False)}[config]
+    net = ContactNet(cfg) if config == "contact" else MotionNet(cfg)
+    assert engine.state_layout(cfg) == {k: tuple(v.shape) for k, v in net.state_dict().items()}
