@@ -44,6 +44,7 @@ class VIEW3D_PT_contact_forecast(bpy.types.Panel):
         layout.prop(panel, "contact_preview")
         if panel.contact_preview:
             layout.prop(panel, "preview_joint")
+        layout.prop(panel, "motion_paths")
 
         box = layout.box()
         if info is None:
