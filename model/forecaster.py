@@ -86,7 +86,7 @@ def pick_backend(backend: str = "auto", device: str = "auto", contact_config: Co
     """"numpy" or "torch" for a backend and device name.
 
     auto takes the numpy engine: it needs nothing beyond numpy, starts without importing PyTorch (2-3 s)
-    and runs the `lite` networks on a CPU as fast; PyTorch only where a GPU is named (device cuda / mps)
+    and runs the `lite` networks on a CPU faster (`make bench-model`); PyTorch only where a GPU is named (cuda, mps)
     or the contact network is one the engine refuses (`engine.numpy_problem`: the `paper` one) and
     PyTorch is installed. A GPU is never probed for under auto (that would import torch): ask for it.
     """
