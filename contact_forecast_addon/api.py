@@ -136,7 +136,8 @@ def key_prediction(context, armature, joints, contact_points=None, frame: int | 
     """Key a given prediction on `armature` exactly as a forecast is keyed (no network):
     joints [T, 22, 3] world space in scene units at `fps`, frames 1..T after `frame`; contact_points
     [T, 22, 4] (x, y, z in scene units, flag) for the contact cleanup and the contact empties;
-    contact_maps [T, 22, N] with scene_points [N, 3] (world, scene units) for the contact-map preview."""
+    contact_maps [T, 22, N] with scene_points [N, 3] (world, scene units) for the contact-map preview
+    and the contact cleanup's scene (its ALWAYS and GROUND modes, and feet raised onto it)."""
     settings = settings or ForecastSettings()
     joints = np.asarray(joints, np.float64)
     if joints.ndim != 3 or joints.shape[1:] != (22, 3):
@@ -164,7 +165,8 @@ def key_prediction(context, armature, joints, contact_points=None, frame: int | 
         raise
     cp = np.zeros(joints.shape[:2] + (4,)) if contact_points is None else np.array(contact_points, np.float64)
     cp[..., :3] *= window.metres_per_unit
-    result = ForecastResult(**key_forecast(context, prep, window, joints, cp, fps, settings, rec))
+    result = ForecastResult(**key_forecast(context, prep, window, joints, cp, fps, settings, rec,
+                                           ground_points=scene_points))
     result.network_joints = joints
     if contact_maps is not None:
         result.contact_maps, result.scene_points = contact_maps, scene_points

@@ -15,6 +15,8 @@ import numbers
 from dataclasses import dataclass
 
 AUTO = "AUTO"
+FEET_MODES = ("AUTO", "ALWAYS", "NEVER", "GROUND")      # the contact cleanup's modes (solve/contact_modes.py)
+HAND_MODES = ("AUTO", "ALWAYS", "NEVER")
 DEVICES = ("auto", "cpu", "cuda", "mps")
 BACKENDS = ("auto", "numpy", "torch")
 
@@ -51,8 +53,21 @@ SETTINGS = (
             "How many of the forecast frames (at the model's 30 fps) to key; 0: all of them",
             minimum=0, maximum=600, flag="--forecast-frames", metavar="N"),
     Setting("contact_cleanup", bool, True, "Contact Cleanup",
-            "Pin feet and hands in contact to their predicted contact points (two-bone IK)",
-            flag="--contact-cleanup"),
+            "Pin feet and hands in contact to their contact points (two-bone IK), as the feet and hands "
+            "modes say, and raise feet that would sink below the scene", flag="--contact-cleanup"),
+    Setting("feet_contact", str, "AUTO", "Feet",
+            "When the cleanup pins a foot: AUTO (the network's contacts, while the foot is within the cleanup "
+            "distance of its contact point), ALWAYS (within the cleanup distance of any surface), NEVER, or "
+            "GROUND (upward surfaces within 0.35 m of the height the foot stood on: a step, not a table top)",
+            flag="--feet-contact", choices=FEET_MODES),
+    Setting("hands_contact", str, "AUTO", "Hands",
+            "When the cleanup pins a hand: AUTO (the network's contacts, while the hand is within the cleanup "
+            "distance of its contact point), ALWAYS (within the cleanup distance of any surface) or NEVER",
+            flag="--hands-contact", choices=HAND_MODES),
+    Setting("cleanup_distance", float, 0.05, "Cleanup Distance",
+            "How close (metres) a foot or hand must come to a surface to be pinned; apart from the network's "
+            "contact distance, which counts a swinging foot near the floor as a contact",
+            minimum=0.0, maximum=1.0, flag="--cleanup-distance", metavar="METRES"),
     Setting("blend_frames", int, 8, "Blend Frames",
             "Model frames over which the forecast eases out of the last observed pose",
             minimum=0, maximum=60, panel=False, flag="--blend-frames", metavar="N"),
@@ -124,6 +139,8 @@ def settings_problem(values) -> str:
                 return f"{s.label} must be from {s.minimum:g} to {s.maximum:g} (got {value!r})"
         elif not isinstance(value, s.kind):
             return f"{s.label} must be {'true or false' if s.kind is bool else 'a string'} (got {value!r})"
+        elif s.choices and value not in s.choices and value != "":
+            return f"{s.label} must be one of {', '.join(s.choices)} (got {value!r})"
     return ""
 
 
@@ -138,6 +155,9 @@ def blender_property(bpy, setting: Setting, for_panel: bool, joint_items=None):
         return props.PointerProperty(type=bpy.types.Collection, **common)
     if for_panel and setting.ui == "joint":
         return props.EnumProperty(items=joint_items, **common)
+    if setting.choices and setting.default in setting.choices:
+        return props.EnumProperty(items=[(c, c.title(), "") for c in setting.choices], default=setting.default,
+                                  **common)
     if setting.kind is bool:
         return props.BoolProperty(default=setting.default, **common)
     if setting.kind is int:

@@ -10,6 +10,7 @@ import numpy as np
 from ..errors import ForecastError
 from ..rig.frame_rate import resample_forecast, resample_nearest
 from . import bones, rigify
+from .contact_modes import limb_pins, surface_beneath
 from .contacts import apply_contact_ik, contact_pins, ground_lift
 
 
@@ -42,6 +43,22 @@ def lift_feet(plan, rots, pose, future_world, to_armature, ground_points, mpu):
     return apply_contact_ik(plan, rots, pose, pins)
 
 
+def _limb_pins(settings, joint: int, foot: bool, keyed_m, contacts, scene_m, last_joints):
+    """Where the contact cleanup pins one limb (solve/contact_modes.py), world metres, and how far (m) a
+    contact point may move in a run before a new pin starts: the network's points may move on (a
+    hand sliding along a rail), a run found by the limb's own nearness holds one point."""
+    mode = settings.feet_contact if foot else settings.hands_contact
+    stood_on = np.nan
+    if mode == "GROUND":
+        last = last_joints[joint][None]
+        stood_on = surface_beneath(last, scene_m)[0]
+        if not np.isfinite(stood_on):
+            stood_on = float(last[0, 2])                 # nothing sampled beneath it: its own height
+    pinned, where = limb_pins(mode, keyed_m[:, joint], contacts[:, joint, 3] > 0.5, contacts[:, joint, :3],
+                              scene_m, settings.cleanup_distance, stood_on)
+    return pinned, where, 0.05 if mode == "AUTO" else np.inf
+
+
 def solve_forecast(context, prep, window, joints_units, contact_points_m, model_fps, settings,
                    ground_points=None):
     """The joints to key at each scene frame [K, J, 3] (world, scene units) and the BoneKeys that pose the
@@ -72,11 +89,13 @@ def solve_forecast(context, prep, window, joints_units, contact_points_m, model_
     if settings.contact_cleanup:
         # distances in armature units (scene units over the object's scale) per metre
         arm_units = 1.0 / (mpu * np.cbrt(abs(np.linalg.det(state.matrix_world[:3, :3]))))
-        points_arm = to_armature(contacts[..., :3] / mpu)
+        scene_m = np.zeros((0, 3)) if ground_points is None else np.asarray(ground_points, float) * mpu
         pins = []
-        for joint, _, _, _, effector in plan.limbs:
+        for joint, _, _, end, effector in plan.limbs:
+            pinned, where, split = _limb_pins(settings, joint, end != effector, keyed * mpu, contacts, scene_m,
+                                              window.joints[-1])
             pins.append(contact_pins(
-                contacts[:, joint, 3] > 0.5, points_arm[:, joint], ramp=3, split=0.05 * arm_units,
+                pinned, to_armature(where / mpu), ramp=3, split=split * arm_units,
                 start=last_pose[effector, :3, 3], near=0.02 * arm_units))
         rots = apply_contact_ik(plan, rots, pose, pins)
         basis, pose = bones.compose_pose(plan, last_basis, rots, joints_arm[:, 0])

@@ -38,6 +38,11 @@ class VIEW3D_PT_contact_forecast(bpy.types.Panel):
         if panel.frames == 0 and info is not None:
             row.label(text=f"all {info['future']}")
         layout.prop(panel, "contact_cleanup")
+        if panel.contact_cleanup:
+            row = layout.row(align=True)
+            row.prop(panel, "feet_contact")
+            row.prop(panel, "hands_contact")
+            layout.prop(panel, "cleanup_distance")
         layout.prop(panel, "include_collection")
         layout.prop(panel, "exclude_collection")
         layout.prop(panel, "contact_empties")

@@ -118,12 +118,16 @@ def test_the_contact_cleanup_pins_a_planted_foot(blender, walk):
     contacts = np.zeros((30, 22, 4))
     contacts[:, J("left_foot")] = [*toe, 1.0]
 
-    result = a.key_prediction(bpy.context, walk, joints, contacts,
-                              settings=a.ForecastSettings(contact_cleanup=True, blend_frames=0))
+    result = a.key_prediction(bpy.context, walk, joints, contacts,   # pinned while within 0.3 m of its contact
+                              settings=a.ForecastSettings(contact_cleanup=True, blend_frames=0, cleanup_distance=0.3))
 
     feet = np.array([bs.evaluated_heads(bpy, walk, f)[J("left_foot")] for f in result.frames])
     assert np.linalg.norm(feet - toe, axis=1).max() < 0.02
     assert np.linalg.norm(np.diff(feet, axis=0), axis=1).max() <= 0.002
+    # within the default 5 cm only: let go once the forecast foot has moved on
+    a.key_prediction(bpy.context, walk, joints, contacts, settings=a.ForecastSettings(blend_frames=0))
+    near = np.array([bs.evaluated_heads(bpy, walk, f)[J("left_foot")] for f in result.frames])
+    assert np.linalg.norm(near[-1] - toe) > 0.1
     # without the cleanup the same foot travels with the body
     a.key_prediction(bpy.context, walk, joints, contacts,
                      settings=a.ForecastSettings(contact_cleanup=False, blend_frames=0))
