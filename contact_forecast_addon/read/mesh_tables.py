@@ -2,19 +2,22 @@
 (numpy only, no bpy).
 
 A `MeshTable` is built once per mesh data (in the mesh's own coordinates) and kept while that mesh is
-unchanged (scene_points.py keeps them). It holds the vertices and triangles, the running sum of
-triangle areas, and for each block of BLOCK consecutive triangles its bounding box, area and longest
-triangle. Sampling an instance of it within a sphere then costs what is near the sphere:
+unchanged (scene_points.py keeps them). It holds the vertices and faces (triangles, or quads where
+every face has 3 or 4 corners: a triangle is a quad with its last corner twice, and a quad counts as
+the two triangles it splits into along the diagonal inside it), the running sum of face areas, and for
+each block of BLOCK consecutive faces its bounding box, area and widest face. Sampling an instance of
+it within a sphere then costs what is near the sphere:
 
 - blocks are culled by their boxes against the sphere taken into the mesh's coordinates;
-- blocks whose triangles are small next to the sphere are sampled by drawing: an (instance, block)
-  pair by its area times the instance's largest area scale, a triangle by its area, a point uniform
-  in it, kept when it lies in the sphere and, under a non-uniform scale, with the probability of the
-  triangle's own world area against that bound. Only the drawn triangles' vertices are read.
-- blocks with triangles as large as the sphere go to the sphere sampler's exact path (surface_sampler.py).
+- blocks whose faces are small next to the sphere are sampled by drawing: an (instance, block) pair
+  by its area times the instance's largest area scale, a face by its area, one of its triangles by
+  theirs, a point uniform in it, kept when it lies in the sphere and, under a non-uniform scale, with
+  the probability of the triangle's own world area against that bound. Only the drawn faces'
+  vertices are read.
+- blocks with faces as large as the sphere go to the sphere sampler's exact path (surface_sampler.py).
 
-Meshes from modelling and subdivision keep nearby triangles near each other in index order, so
-blocks are compact; where they are not, drawing rejects more and stays correct.
+Meshes from modelling and subdivision keep nearby faces near each other in index order, so blocks
+are compact; where they are not, drawing rejects more and stays correct.
 """
 from __future__ import annotations
 
@@ -22,8 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-BLOCK = 4096                 # triangles per block
-LARGE = 0.25                 # a block with a triangle wider than this share of the radius is sampled exactly
+BLOCK = 4096                 # faces per block
+LARGE = 0.25                 # a block with a face wider than this share of the radius is sampled exactly
 FAR = 1e10                   # a coordinate beyond this is a bad value, not geometry
 MAX_DRAWS = 1 << 20          # draws per round, whatever the acceptance
 
@@ -31,105 +34,94 @@ MAX_DRAWS = 1 << 20          # draws per round, whatever the acceptance
 @dataclass
 class MeshTable:
     vertices: np.ndarray     # [V, 3] float32, the mesh's coordinates
-    triangles: np.ndarray    # [F, 3] int32, only triangles whose vertices are all finite
-    cum_area: np.ndarray     # [F] float64, running sum of triangle areas
+    faces: np.ndarray        # [F, 3] triangles or [F, 4] quads, int32; only faces whose vertices are finite
+    split: np.ndarray        # [F] bool, quads: split along corners 1-3 (concave at 1 or 3), else along 0-2
+    cum_area: np.ndarray     # [F] float64, running sum of face areas
     block_lo: np.ndarray     # [B, 3] float64 per block: box corners,
     block_hi: np.ndarray
     block_area: np.ndarray   # [B] its area,
-    block_width: np.ndarray  # [B] the widest triangle's largest box side
-    bad: bool                # some vertices were NaN, infinite or absurdly far: their triangles left out
+    block_width: np.ndarray  # [B] the widest face's largest box side
+    bad: bool                # some vertices were NaN, infinite or absurdly far: their faces left out
 
     @property
     def nbytes(self) -> int:
-        return sum(a.nbytes for a in (self.vertices, self.triangles, self.cum_area, self.block_lo,
+        return sum(a.nbytes for a in (self.vertices, self.faces, self.split, self.cum_area, self.block_lo,
                                       self.block_hi, self.block_area, self.block_width))
 
-    def block_range(self, b: int) -> tuple[int, int]:
-        return b * BLOCK, min((b + 1) * BLOCK, len(self.triangles))
 
-
-def build_table(vertices: np.ndarray, triangles: np.ndarray) -> MeshTable:
-    """The table of a mesh: vertices [V, 3], triangles [F, 3] vertex indices."""
+def build_table(vertices: np.ndarray, faces: np.ndarray) -> MeshTable:
+    """The table of a mesh: vertices [V, 3], faces [F, 3] (triangles) or [F, 4] (quads) vertex indices."""
     co = np.ascontiguousarray(vertices, np.float32).reshape(-1, 3)
-    tris = np.ascontiguousarray(triangles, np.int32).reshape(-1, 3)
-    finite = (np.abs(co) < FAR).all(axis=1)        # False for NaN; Blender stores inf as FLT_MAX
+    faces = np.ascontiguousarray(faces, np.int32)
+    faces = faces.reshape(-1, faces.shape[-1] if faces.ndim == 2 else 3)
+    axes = [np.ascontiguousarray(co[:, k]) for k in range(3)]   # gathered per axis: np.take on one row each
+    finite = (np.abs(axes[0]) < FAR) & (np.abs(axes[1]) < FAR) & (np.abs(axes[2]) < FAR)   # NaN too; inf: FLT_MAX
     bad = not finite.all()
     if bad:
-        tris = tris[finite[tris].all(axis=1)]
-    n = len(tris)
+        faces = faces[finite[faces].all(axis=1)]
+    n, sides = faces.shape
     blocks = -(-n // BLOCK)
     area = np.empty(n, np.float64)
+    split = np.zeros(n, bool)
     block_lo, block_hi = np.empty((blocks, 3)), np.empty((blocks, 3))
     block_width = np.empty(blocks)
     step = 256 * BLOCK
     for s in range(0, n, step):                    # in slices of whole blocks: transient memory stays bounded
-        t = tris[s:s + step]
-        bs = slice(s // BLOCK, (s + len(t) + BLOCK - 1) // BLOCK)
-        v = [co[t[:, k]] for k in range(3)]
-        cx, cy, cz = _cross(v[1] - v[0], v[2] - v[0])
-        area[s:s + len(t)] = 0.5 * np.sqrt(cx * cx + cy * cy + cz * cz)
-        width = np.zeros(len(t), np.float32)
-        for k in range(3):                         # per axis: reductions along contiguous rows are fast
-            c0, c1, c2 = v[0][:, k], v[1][:, k], v[2][:, k]
-            lo, hi = np.minimum(np.minimum(c0, c1), c2), np.maximum(np.maximum(c0, c1), c2)
+        f = faces[s:s + step]
+        bs = slice(s // BLOCK, (s + len(f) + BLOCK - 1) // BLOCK)
+        corners = np.ascontiguousarray(f.T)
+        xyz = [np.take(axis, corners) for axis in axes]                  # 3 x [sides, K], rows contiguous
+        v = [tuple(c[j] for c in xyz) for j in range(sides)]             # corner j: (x, y, z)
+        n1 = _cross3(v[0], v[1], v[2])
+        if sides == 3:
+            area[s:s + len(f)] = _norm_half(n1)
+        else:
+            n2 = _cross3(v[0], v[2], v[3])
+            a, b = _norm_half(n1), _norm_half(n2)
+            concave = n1[0] * n2[0] + n1[1] * n2[1] + n1[2] * n2[2] < 0
+            if concave.any():
+                c = np.flatnonzero(concave)
+                pick = [tuple(x[c] for x in corner) for corner in v]
+                a[c] = _norm_half(_cross3(pick[1], pick[2], pick[3]))
+                b[c] = _norm_half(_cross3(pick[1], pick[3], pick[0]))
+            split[s:s + len(f)] = concave
+            area[s:s + len(f)] = a + b
+        width = np.zeros(len(f), np.float32)
+        for k, c in enumerate(xyz):                # per axis: reductions along contiguous rows are fast
+            lo, hi = c.min(axis=0), c.max(axis=0)
             np.maximum(width, hi - lo, out=width)
             block_lo[bs, k] = _per_block(lo, np.minimum)
             block_hi[bs, k] = _per_block(hi, np.maximum)
         block_width[bs] = _per_block(width, np.maximum)
     block_area = np.add.reduceat(area, np.arange(0, n, BLOCK)) if n else np.zeros(0)
-    return MeshTable(vertices=co, triangles=tris, cum_area=np.cumsum(area), block_lo=block_lo, block_hi=block_hi,
-                     block_area=block_area, block_width=block_width, bad=bad)
+    return MeshTable(vertices=co, faces=faces, split=split, cum_area=np.cumsum(area), block_lo=block_lo,
+                     block_hi=block_hi, block_area=block_area, block_width=block_width, bad=bad)
+
+
+def _cross3(p0: tuple, p1: tuple, p2: tuple) -> tuple:
+    """(p1 - p0) x (p2 - p0) for points given per axis ((x, y, z) arrays each), as its components."""
+    ax, ay, az = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
+    bx, by, bz = p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]
+    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+
+
+def _norm_half(c: tuple) -> np.ndarray:
+    """Half the length of vectors given by their components (a cross product's: a triangle's area)."""
+    return 0.5 * np.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+
+
+def face_triangles(table: MeshTable, faces: np.ndarray) -> np.ndarray:
+    """The triangles [K, 2, 3] (or [K, 1, 3] for a triangle table) the given faces split into."""
+    f = table.faces[faces]
+    if f.shape[1] == 3:
+        return f[:, None]
+    f = np.where(table.split[faces, None], f[:, [1, 2, 3, 0]], f)      # split along 0-2 of these corners
+    return np.stack([f[:, [0, 1, 2]], f[:, [0, 2, 3]]], axis=1)
 
 
 def _per_block(values: np.ndarray, reduce) -> np.ndarray:
     """`reduce` (np.minimum or np.maximum) over each block of BLOCK values (the last one may be short)."""
     return reduce.reduceat(values, np.arange(0, len(values), BLOCK))
-
-
-def quad_triangles(corner_verts: np.ndarray, polygon_of_triangle: np.ndarray, co: np.ndarray,
-                   faces: int) -> np.ndarray | None:
-    """Triangles [F, 3] of a mesh whose faces have 3 or 4 corners, in face order, from its corner
-    vertices and the face of each of its loop triangles (fast to read, where Blender's own loop
-    triangles are not); a quad is split along the diagonal that lies inside it. None when a face has
-    more than 4 corners."""
-    sides = np.bincount(polygon_of_triangle, minlength=faces) + 2
-    if len(sides) and sides.max() > 4:
-        return None
-    if not len(sides) or (sides == 3).all():
-        return corner_verts.reshape(-1, 3).astype(np.int32)
-    if (sides == 4).all():
-        quads = corner_verts.reshape(-1, 4)
-        starts = None
-    else:
-        starts = np.concatenate([[0], np.cumsum(sides)[:-1]])
-        quads = corner_verts[starts[sides == 4, None] + np.arange(4)]
-    tris = np.empty((2 * len(quads), 3), np.int32)
-    tris[0::2], tris[1::2] = quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]
-    step = 1 << 20
-    for s in range(0, len(quads), step):       # a quad concave at its corner 0 or 2 is split along 1-3
-        q = quads[s:s + step]
-        p0, p1, p2, p3 = (co[q[:, k]] for k in range(4))
-        with np.errstate(over="ignore", invalid="ignore"):    # bad vertices: their triangles go later
-            concave = np.flatnonzero(_normals_dot(p0, p1, p2, p3) < 0) + s
-        if len(concave):
-            tris[2 * concave] = quads[concave][:, [1, 2, 3]]
-            tris[2 * concave + 1] = quads[concave][:, [1, 3, 0]]
-    if starts is None:
-        return tris
-    out = np.empty((len(polygon_of_triangle), 3), np.int32)
-    is_quad = sides[polygon_of_triangle] == 4
-    out[is_quad] = tris
-    tri_faces = np.flatnonzero(sides == 3)
-    out[~is_quad] = corner_verts[starts[tri_faces, None] + np.arange(3)]
-    return out
-
-
-def _normals_dot(p0, p1, p2, p3) -> np.ndarray:
-    """(p1 - p0) x (p2 - p0) . (p2 - p0) x (p3 - p0): negative where the quad p0..p3 is concave at p0 or p2."""
-    a, b, c = p1 - p0, p2 - p0, p3 - p0
-    n1 = _cross(a, b)
-    n2 = _cross(b, c)
-    return n1[0] * n2[0] + n1[1] * n2[1] + n1[2] * n2[2]
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> tuple:
@@ -167,7 +159,7 @@ def exact_triangles(group: Placements, instances: np.ndarray, blocks: np.ndarray
     table = group.table
     tris, owner = [], []
     for i, b in zip(instances, blocks):
-        t = table.triangles[b * BLOCK:(b + 1) * BLOCK]
+        t = face_triangles(table, np.arange(b * BLOCK, min((b + 1) * BLOCK, len(table.faces)))).reshape(-1, 3)
         tris.append(t)
         owner.append(np.full(len(t), i))
     tris, owner = np.concatenate(tris), np.concatenate(owner)
@@ -198,7 +190,7 @@ def draw_points(groups: list[Placements], pairs: list[tuple], radius: float, cou
     draws = max(2 * count, 256)
     for _ in range(max_rounds):
         pair = np.minimum(np.searchsorted(cdf, rng.random(draws), side="right"), len(cdf) - 1)
-        u = rng.random((draws, 4))
+        u = rng.random((draws, 5))
         points = np.empty((draws, 3))
         keep = np.zeros(draws, bool)
         for k in np.unique(pair_group[pair]):
@@ -206,12 +198,11 @@ def draw_points(groups: list[Placements], pairs: list[tuple], radius: float, cou
             local = pair[mine] - first[k]
             inst, block = pairs[k][0][local], pairs[k][1][local]
             g = groups[k]
-            points[mine], keep[mine] = _draw_on(g, inst, block, u[mine], radius)
+            points[mine], keep[mine], normal = _draw_on(g, inst, block, u[mine], radius)
             sheared = keep[mine] & ~uniform[k][inst]
             if sheared.any():
                 # The triangle's world area over its own area is |cof(A) n| for its unit normal n: kept
                 # with that share of the bound the pair was drawn by.
-                normal = _unit_normals(g.table, g.table.triangles[_triangle_of(g.table, block, u[mine, 0])])
                 ratio = np.linalg.norm(np.einsum("kij,kj->ki", cofactor[k][inst], normal), axis=1) / bound[k][inst]
                 keep[mine] &= ~sheared | (u[mine, 3] < ratio)
             used.update(g.names[i] for i in np.unique(inst[keep[mine]]))
@@ -226,8 +217,8 @@ def draw_points(groups: list[Placements], pairs: list[tuple], radius: float, cou
     return np.concatenate(accepted)[:count], total * kept / tried, used
 
 
-def _triangle_of(table: MeshTable, block: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """The triangle of each block drawn by its area (u uniform in [0, 1))."""
+def _face_of(table: MeshTable, block: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """The face of each block drawn by its area (u uniform in [0, 1))."""
     n = len(table.cum_area)
     before = np.minimum(block * BLOCK, n) - 1
     below = np.where(before >= 0, table.cum_area[np.maximum(before, 0)], 0.0)
@@ -236,20 +227,25 @@ def _triangle_of(table: MeshTable, block: np.ndarray, u: np.ndarray) -> np.ndarr
     return np.minimum(np.searchsorted(table.cum_area, target, side="right"), end)
 
 
-def _unit_normals(table: MeshTable, corners: np.ndarray) -> np.ndarray:
-    v0, v1, v2 = (table.vertices[corners[:, k]].astype(np.float64) for k in range(3))
-    normal = np.cross(v1 - v0, v2 - v0)
-    return normal / np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
-
-
 def _draw_on(group: Placements, inst: np.ndarray, block: np.ndarray, u: np.ndarray, radius: float):
-    """Points drawn on one group's (instance, block) pairs (u [K, 4] uniform numbers); (points, in the sphere)."""
+    """Points drawn on one group's (instance, block) pairs (u [K, 5] uniform numbers): (points, whether
+    in the sphere, the unit normals of the triangles drawn on, in the mesh's coordinates)."""
     table = group.table
-    corners = table.triangles[_triangle_of(table, block, u[:, 0])]
-    v0, v1, v2 = (table.vertices[corners[:, k]].astype(np.float64) for k in range(3))
+    tris = face_triangles(table, _face_of(table, block, u[:, 0]))             # [K, 1 or 2, 3]
+    corners = [table.vertices[tris[..., k]].astype(np.float64) for k in range(3)]   # [K, 1 or 2, 3] each
+    cross = np.cross(corners[1] - corners[0], corners[2] - corners[0])
+    twice = np.linalg.norm(cross, axis=-1)                                    # [K, 1 or 2]
+    if tris.shape[1] == 2:                                                    # a quad: a triangle by its area
+        second = u[:, 4] * twice.sum(axis=1) >= twice[:, 0]
+    else:
+        second = np.zeros(len(u), bool)
+    pick = second.astype(int)
+    rows = np.arange(len(u))
+    v0, v1, v2 = (c[rows, pick] for c in corners)
+    normal = cross[rows, pick] / np.maximum(twice[rows, pick], 1e-300)[:, None]
     a, b = u[:, 1], u[:, 2]
     flip = a + b > 1
     a, b = np.where(flip, 1 - a, a), np.where(flip, 1 - b, b)
     local = v0 + a[:, None] * (v1 - v0) + b[:, None] * (v2 - v0)
     points = np.einsum("kij,kj->ki", group.linear[inst], local) + group.offset[inst]
-    return points, np.einsum("ij,ij->i", points, points) <= radius * radius
+    return points, np.einsum("ij,ij->i", points, points) <= radius * radius, normal

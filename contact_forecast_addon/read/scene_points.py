@@ -28,7 +28,6 @@ from .mesh_tables import (
     draw_points,
     exact_triangles,
     near_blocks,
-    quad_triangles,
 )
 from .surface_sampler import SphereSurfaceSampler
 
@@ -94,19 +93,19 @@ def mesh_table(mesh) -> MeshTable:
     key = _table_key(mesh)
     entry = _TABLES.get(key)
     if entry is None:
-        co, tris = mesh_arrays(mesh)
-        entry = _TABLES[key] = [build_table(co, tris), 0]
-        del co, tris
+        co, faces = mesh_arrays(mesh)
+        entry = _TABLES[key] = [build_table(co, faces), 0]
+        del co, faces
     entry[1] = _SAMPLINGS[0]
     _TABLES.move_to_end(key)
     return entry[0]
 
 
 def mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices [V, 3] and triangles [F, 3] of an evaluated mesh. Read through the mesh's attributes
-    (positions, corner vertices, the face of each loop triangle), which are fast to read, and split
-    into triangles here where every face has 3 or 4 corners; else Blender's own loop triangles (ten
-    times slower to read: 3 s for 8 M triangles)."""
+    """Vertices [V, 3] and faces of an evaluated mesh: quads [F, 4] where every face has 3 or 4 corners
+    (a triangle's last corner twice), read through the mesh's attributes (positions, corner vertices,
+    the face of each loop triangle), which are fast to read; else Blender's own loop triangles [F, 3]
+    (ten times slower to read: 3 s for 8 M triangles)."""
     co = np.empty(len(mesh.vertices) * 3, np.float32)
     position = mesh.attributes.get("position")
     (position.data if position is not None else mesh.vertices).foreach_get(
@@ -114,14 +113,18 @@ def mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
     co = co.reshape(-1, 3)
     face_of = np.empty(len(mesh.loop_triangles), np.int32)
     mesh.loop_triangle_polygons.foreach_get("value", face_of)
-    corners = np.empty(len(mesh.loops), np.int32)
-    corner_vert = mesh.attributes.get(".corner_vert")
-    (corner_vert.data if corner_vert is not None else mesh.loops).foreach_get(
-        "value" if corner_vert is not None else "vertex_index", corners)
-    tris = quad_triangles(corners, face_of, co, len(mesh.polygons))
-    if tris is None:
-        tris = np.empty(len(mesh.loop_triangles) * 3, np.int32)
-        mesh.loop_triangles.foreach_get("vertices", tris)
+    sides = np.bincount(face_of, minlength=len(mesh.polygons)) + 2      # a face of k corners: k - 2 triangles
+    if len(sides) and sides.max() <= 4:
+        corners = np.empty(len(mesh.loops), np.int32)
+        corner_vert = mesh.attributes.get(".corner_vert")
+        (corner_vert.data if corner_vert is not None else mesh.loops).foreach_get(
+            "value" if corner_vert is not None else "vertex_index", corners)
+        if (sides == 4).all():
+            return co, corners.reshape(-1, 4)
+        start = np.concatenate([[0], np.cumsum(sides)[:-1]])
+        return co, corners[start[:, None] + np.minimum(np.arange(4), sides[:, None] - 1)]
+    tris = np.empty(len(mesh.loop_triangles) * 3, np.int32)
+    mesh.loop_triangles.foreach_get("vertices", tris)
     return co, tris.reshape(-1, 3)
 
 

@@ -46,6 +46,40 @@ def test_fine_and_coarse_triangles_get_the_same_density_per_area():
     assert np.mean((left[:, 0] < -0.6) & (left[:, 1] < 0)) == pytest.approx(0.25, abs=0.03)
 
 
+def quads(size: float, cuts: int):
+    """The grid's faces as quads and a triangle written as a quad with its last corner twice."""
+    verts, tris = grid(size, cuts)
+    half = len(tris) // 2
+    faces = np.concatenate([tris[:half], tris[half:, 2:]], axis=1)[:, [0, 1, 2, 3]]   # a, b, d, e
+    verts = verts.copy()
+    faces = np.concatenate([faces, [[0, 1, cuts + 2, cuts + 2]]])
+    return verts, faces
+
+
+def test_quads_count_as_their_two_triangles_a_concave_one_split_inside():
+    verts, faces = quads(2.0, 40)
+    dent = faces[5]
+    verts[dent[1]] = 0.1 * verts[dent[1]] + 0.9 * (verts[dent[0]] + verts[dent[2]] + verts[dent[3]]) / 3
+    table = tables.build_table(verts, faces)
+    assert table.faces.shape[1] == 4 and table.split[5] and table.split.sum() == 1
+    tri = tables.face_triangles(table, np.arange(len(faces))).reshape(-1, 3)
+    v = verts[tri]
+    areas = 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
+    assert table.cum_area[-1] == pytest.approx(areas.sum(), rel=1e-6)
+    p = verts[dent].astype(float)
+    inside = _tri(p[1], p[2], p[3]) + _tri(p[1], p[3], p[0])          # split along 1-3, at the dent
+    assert table.cum_area[5] - table.cum_area[4] == pytest.approx(inside, rel=1e-5)
+    assert inside < _tri(p[0], p[1], p[2]) + _tri(p[0], p[2], p[3])     # the other split reaches outside
+    points, area, _ = draw([place(table)], radius=10.0, count=20000)
+    assert area == pytest.approx(table.cum_area[-1], rel=1e-6)
+    # uniform: a quarter of the points in each quadrant
+    assert np.mean((points[:, 0] < 0) & (points[:, 1] < 0)) == pytest.approx(0.25, abs=0.015)
+
+
+def _tri(a, b, c):
+    return 0.5 * np.linalg.norm(np.cross(b - a, c - a))
+
+
 def test_only_the_blocks_near_the_sphere_are_drawn_and_the_area_is_what_it_cuts():
     table = tables.build_table(*grid(10.0, 300))                  # 180,000 triangles, 44 blocks
     drawn, exact = tables.near_blocks(place(table), 1.0)
@@ -89,7 +123,7 @@ def test_far_blocks_give_nothing_and_bad_vertices_are_left_out():
     verts[3] = np.nan
     verts[7] = (3.4e38, 0.0, 0.0)                                  # Blender's inf
     table = tables.build_table(verts, tris)
-    assert table.bad and len(table.triangles) < len(tris)
+    assert table.bad and len(table.faces) < len(tris)
     assert np.isfinite(table.cum_area).all()
     drawn, exact = tables.near_blocks(place(table, offset=(50.0, 0, 0)), 1.0)
     assert len(drawn[0]) == 0 and len(exact[0]) == 0

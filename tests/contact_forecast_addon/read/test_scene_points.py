@@ -193,10 +193,12 @@ def test_linked_duplicates_are_sampled_where_each_one_is(blender, blender_scene)
 
 
 def test_triangles_read_fast_are_blenders_own(blender, blender_scene):
-    """Faces of 3 and 4 corners are split from the mesh's corner vertices (fast to read); they are the
-    loop triangles Blender makes, concave quads included; a face of 5 corners takes Blender's own."""
+    """Faces of 3 and 4 corners are read as quads from the mesh's corner vertices (fast to read); the
+    triangles they count as are the loop triangles Blender makes, concave quads included; a face of 5
+    corners takes Blender's own."""
     bpy = blender.bpy
     ss = blender.submodule("contact_forecast_addon.read.scene_points")
+    tables = blender.submodule("contact_forecast_addon.read.mesh_tables")
     verts = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0),           # a square
              (2, 0, 0), (3, 0, 0), (2.3, 0.3, 0), (2, 1, 0),       # concave at corner 2
              (4, 0, 0), (4.7, 0.7, 0), (5, 0, 0), (5, 1, 0),       # concave at corner 1
@@ -209,5 +211,8 @@ def test_triangles_read_fast_are_blenders_own(blender, blender_scene):
         mesh.calc_loop_triangles()
         own = np.empty(3 * len(mesh.loop_triangles), np.int32)
         mesh.loop_triangles.foreach_get("vertices", own)
-        _, tris = ss.mesh_arrays(mesh)
-        assert sorted(map(sorted, tris.tolist())) == sorted(map(sorted, own.reshape(-1, 3).tolist()))
+        table = tables.build_table(*ss.mesh_arrays(mesh))
+        assert table.faces.shape[1] == (3 if with_pentagon else 4)
+        tris = tables.face_triangles(table, np.arange(len(table.faces))).reshape(-1, 3)
+        tris = [t for t in tris.tolist() if len(set(t)) == 3]          # a triangle's second is no triangle
+        assert sorted(map(sorted, tris)) == sorted(map(sorted, own.reshape(-1, 3).tolist()))
