@@ -64,6 +64,18 @@ def build_rig(bpy, name="Hero", names=None, rotation_mode='QUATERNION', root_bon
     return obj
 
 
+def walk_scene(bpy):
+    """A 30 fps scene: the test character walking on a floor, at frame 60. Returns the rig."""
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = 30, 1.0
+    scene.frame_start, scene.frame_end = 1, 200
+    rig = build_rig(bpy)
+    key_walk(bpy, rig)
+    add_floor(bpy)
+    scene.frame_set(60)
+    return rig
+
+
 def key_walk(bpy, obj, names=None, frames=range(1, 121, 2), fps=None, speed=1.2, interpolation=None):
     """Key a simple walk (keyframe_insert, independent of the add-on's keying) at `frames`.
 

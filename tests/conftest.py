@@ -66,13 +66,5 @@ def weights(blender, tmp_path_factory):
 @pytest.fixture
 def walk(blender, blender_scene, weights):
     """A 30 fps scene: the test character walking on a floor, at frame 60, with random weights chosen."""
-    bpy = blender.bpy
-    scene = bpy.context.scene
-    scene.render.fps, scene.render.fps_base = 30, 1.0
-    scene.frame_start, scene.frame_end = 1, 200
-    rig = bs.build_rig(bpy)
-    bs.key_walk(bpy, rig)
-    bs.add_floor(bpy)
-    scene.frame_set(60)
-    return rig
+    return bs.walk_scene(blender.bpy)
 

@@ -248,13 +248,7 @@ result["enabled"] = module in bpy.context.preferences.addons
 result["panel"] = bpy.types.VIEW3D_PT_contact_forecast.is_registered
 status = importlib.import_module(module + ".contact_forecast_addon.environment.torch_status")
 result["status"] = status.torch_status()
-scene = bpy.context.scene
-scene.render.fps, scene.render.fps_base = 30, 1.0
-scene.frame_start, scene.frame_end = 1, 200
-rig = bs.build_rig(bpy)
-bs.key_walk(bpy, rig)
-bs.add_floor(bpy)
-scene.frame_set(60)
+rig = bs.walk_scene(bpy)
 before = len(bpy.data.actions)
 result["forecast"] = bpy.ops.contact_forecast.forecast(armature=rig.name) == {{'FINISHED'}}
 result["new_actions"] = len(bpy.data.actions) - before          # the forecast's own, its empties'
