@@ -124,12 +124,6 @@ def _per_block(values: np.ndarray, reduce) -> np.ndarray:
     return reduce.reduceat(values, np.arange(0, len(values), BLOCK))
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> tuple:
-    """Row-wise a x b as its three components (faster than np.cross on millions of rows)."""
-    return (a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
-
-
 @dataclass
 class Placements:
     """Instances of one table in the world, relative to the sphere's centre."""
