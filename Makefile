@@ -77,15 +77,16 @@ batch: $(STAMP)
 # own walk), with body changes (mirror, scale, proportions) and locomotion at 0.85x and 1.15x speed.
 # Stage 1 (eq. 7) in the facing frame, then 150 steps more with the peak term at the true contact
 # point; stage 2 (its loss on the distance itself) on a mix of 80 % stage-1 and 20 % true contact
-# points (its items found once, runs/lite/motion_windows.pt) and its w/o-contact ablation with the
-# identical recipe, side by side, one thread each; then each one's pose gain chosen on the CMU
+# points (its items found once on both cores, runs/lite/motion_windows.pt) and its w/o-contact
+# ablation with the identical recipe, side by side, one thread each; then each one's pose gain chosen on the CMU
 # validation split (model/calibrate.py). Every stage resumes from its last checkpoint, so running
-# `make train` again continues it; runs/lite/wall.txt gets each stage's wall time. Measured per step
-# here (2 cores, nothing else running): stage 1 about 5.5 s (600 + 150 steps: ~70 min), stage 1's
-# contact points for stage 2 about 0.17 s a window at one thread (stride 30: ~45 min, beside the
-# ablation), stage 2 about 2.7 min an epoch at one thread: ~2 h 15 min in all, under the 150-minute
-# budget, not yet timed end to end. The shipped weights are still those of the previous recipe
-# (synthetic world alone; model/weights/MODEL_CARD.md) until this one has run.
+# `make train` again continues it; runs/lite/wall.txt gets each stage's wall time. Measured here
+# (2 cores): stage 1 3.3 s a step alone (its first 80 steps; 600 + 150 steps, ~45 min with its
+# setup), stage-1 contact points of stage 2's 15,871 windows ~0.17 s each at one thread (now on both
+# cores before the two runs), stage 2 2.1 min an epoch at one thread beside the other (the ablation's
+# 9 epochs: 19 min). A first end-to-end run shared the CPU with other work and is not the figure;
+# the shipped weights are still those of the previous recipe (synthetic world alone;
+# model/weights/MODEL_CARD.md) until this one has run.
 DATA ?= data/synthetic
 CMU ?= ../shared/data/cmu
 REAL ?= data/cmu
@@ -95,6 +96,7 @@ MIX := --data $(DATA) --data $(FITTED) --share 0.5,0.5 --speed-copies 0.85,1.15
 TRAIN := $(PY) -m model.train --config lite --num-points 2048 --resume --no-progress $(MIX)
 STAGE1 := --stage contact --facing --batch-size 8 --stride 10 --epochs 1 --epoch-windows 4800 --threads 2
 STAGE2 := --stage motion --batch-size 64 --stride 30 --epochs 9 --threads 1 --motion-distance l2
+MIXED := --contacts mix --mix-fraction 0.8 --contact-weights $(RUN)/peak/contact.safetensors
 CALIBRATE := $(PY) -m model.calibrate --data $(REAL):val:10 --threads 2
 train: $(STAMP) $(FITTED)/index.json $(REAL)/index.json
 	@test -f $(DATA)/index.json || $(PY) -m model.data.synthetic --out $(DATA) --sequences 300 --seed 0
@@ -104,9 +106,10 @@ train: $(STAMP) $(FITTED)/index.json $(REAL)/index.json
 	t=$$(date +%s); $(TRAIN) --out $(RUN)/peak $(STAGE1) --max-steps 150 --init $(RUN)/contact.safetensors \
 	  --peak-weight 0.01 --peak-at true --lr 2e-4 && \
 	  echo "== stage 1, peak term: $$(( $$(date +%s) - t )) s" | tee -a $(RUN)/wall.txt
+	t=$$(date +%s); $(TRAIN) --out $(RUN) $(STAGE2) $(MIXED) --prepare-only --threads 2 && \
+	  echo "== stage 2, stage-1 contact points of its windows: $$(( $$(date +%s) - t )) s" | tee -a $(RUN)/wall.txt
 	t=$$(date +%s); export PYTHONUNBUFFERED=1; \
-	$(TRAIN) --out $(RUN) $(STAGE2) --contacts mix --mix-fraction 0.8 --contact-weights $(RUN)/peak/contact.safetensors \
-	  > $(RUN)/motion.out 2>&1 & \
+	$(TRAIN) --out $(RUN) $(STAGE2) $(MIXED) > $(RUN)/motion.out 2>&1 & \
 	$(TRAIN) --out $(RUN) $(STAGE2) --no-contact > $(RUN)/motion_nocontact.out 2>&1; \
 	s=$$?; wait $$! || s=1; cat $(RUN)/motion.out $(RUN)/motion_nocontact.out; \
 	echo "== stage 2 (motion and w/o-contact side by side): $$(( $$(date +%s) - t )) s" | tee -a $(RUN)/wall.txt; exit $$s

@@ -84,6 +84,10 @@ def parse_args(argv=None):
     ap.add_argument("--resume", action="store_true", help="continue from the run folder's last checkpoint")
     ap.add_argument("--save-every", type=int, default=200, help="also checkpoint every this many steps")
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--prepare-only", action="store_true",
+                    help="stage 2: find the windows' contact points (cached in the run folder, so a run with the "
+                         "same windows and stage-1 weights reads them) and stop: `make train` does it on every "
+                         "core before the two stage-2 runs share them")
     return ap.parse_args(argv)
 
 
@@ -229,6 +233,10 @@ def main(argv=None) -> None:
 
     contact = run_contact_spec(args)
     dataset = training_items(args, d, out, contact)
+    if args.prepare_only:
+        if d.main:
+            print(f"{len(dataset)} training items ready in {out}", flush=True)
+        return
     skeleton = dataset.skeleton
     if args.batch_size % d.world:
         sys.exit(f"--batch-size {args.batch_size} must be divisible by the {d.world} processes")

@@ -97,6 +97,17 @@ def test_stage_two_fine_tunes_on_a_mix_of_true_and_stage_one_contacts(data, tmp_
     assert r.returncode != 0 and "--contacts mix needs --contact-weights" in r.stderr
 
 
+def test_stage_two_contact_points_are_found_once_and_read_by_the_run_after(data, tmp_path):
+    _train(data, tmp_path, "--stage", "contact", "--epochs", "1", "--batch-size", "2", "--max-steps", "1")
+    mix = ["--stage", "motion", "--epochs", "1", "--batch-size", "4", "--max-steps", "1", "--contacts", "mix",
+           "--contact-weights", str(tmp_path / "contact.safetensors")]
+    r = _train(data, tmp_path / "mix", *mix, "--prepare-only", "--threads", "2")
+    assert (tmp_path / "mix" / "motion_windows.pt").exists() and not (tmp_path / "mix" / "motion.safetensors").exists()
+    assert "training items ready" in r.stdout
+    r = _train(data, tmp_path / "mix", *mix, "--threads", "1")
+    assert "read from" in r.stdout and (tmp_path / "mix" / "motion.safetensors").exists()
+
+
 def _parameters_the_loss_ignores() -> set[str]:
     """Biases of the layers just before a batch norm: it subtracts them again, so their gradient is
     rounding noise, which Adam's normalisation turns into steps of ±lr in any run."""
