@@ -16,20 +16,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import contacts
+
 GROUND_BAND = 0.35        # m: how far the surface a foot is pinned to may lie from the one it stood on
 BENEATH_RADIUS = 0.1      # m: the surface beneath a foot, horizontally
 BENEATH_REACH = 0.25      # m: ... and at most this far above it (a table overhead is not the floor)
 
 
-def surface_beneath(positions: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """The height of the scene beneath each position [K, 3] (the highest of `points` [N, 3] within
-    BENEATH_RADIUS horizontally and at most BENEATH_REACH above it); NaN where there is none."""
-    if not len(points):
-        return np.full(len(positions), np.nan)
-    d2 = ((positions[:, None, :2] - points[None, :, :2]) ** 2).sum(-1)
-    ok = (d2 <= BENEATH_RADIUS ** 2) & (points[None, :, 2] <= positions[:, 2:3] + BENEATH_REACH)
-    height = np.where(ok, points[None, :, 2], -np.inf).max(axis=1)
-    return np.where(np.isfinite(height), height, np.nan)
+def foot_surface(positions: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """The height of the scene beneath each foot position [K, 3] (NaN where there is none)."""
+    return contacts.surface_beneath(positions, points, BENEATH_RADIUS, BENEATH_REACH)
 
 
 def limb_pins(mode: str, positions: np.ndarray, flags: np.ndarray, contact_points: np.ndarray,
@@ -52,7 +48,7 @@ def limb_pins(mode: str, positions: np.ndarray, flags: np.ndarray, contact_point
         d2 = ((positions[:, None] - scene_points[None]) ** 2).sum(-1)
         return np.sqrt(d2.min(axis=1)) <= distance, np.asarray(positions, float)
     if mode == "GROUND":
-        height = surface_beneath(positions, scene_points)
+        height = foot_surface(positions, scene_points)
         on = np.isfinite(height) & (np.abs(height - stood_on) <= GROUND_BAND)
         on &= positions[:, 2] - np.where(np.isfinite(height), height, 0.0) <= distance
         return on, np.asarray(positions, float)

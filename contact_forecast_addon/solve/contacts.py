@@ -81,6 +81,18 @@ def contact_pins(flags: np.ndarray, points: np.ndarray, ramp: int = 3, split: fl
     return weights, targets
 
 
+def surface_beneath(positions: np.ndarray, points: np.ndarray, radius: float, reach: float) -> np.ndarray:
+    """The height of the scene beneath each position [K, 3]: the highest of `points` [N, 3] within
+    `radius` horizontally and at most `reach` above it (a table overhead is not the floor); NaN where
+    there is none."""
+    if not len(points):
+        return np.full(len(positions), np.nan)
+    d2 = ((positions[:, None, :2] - points[None, :, :2]) ** 2).sum(-1)        # [K, N]
+    ok = (d2 <= radius * radius) & (points[None, :, 2] <= positions[:, 2:3] + reach)
+    height = np.where(ok, points[None, :, 2], -np.inf).max(axis=1)
+    return np.where(np.isfinite(height), height, np.nan)
+
+
 def ground_lift(feet: np.ndarray, points: np.ndarray, radius: float, reach: float) -> np.ndarray:
     """How far one foot must rise at each frame so that none of its joints is below the scene beneath it.
 
@@ -93,9 +105,7 @@ def ground_lift(feet: np.ndarray, points: np.ndarray, radius: float, reach: floa
     if not len(points):
         return np.zeros(k_count)
     flat = feet.reshape(-1, 3)
-    d2 = ((flat[:, None, :2] - points[None, :, :2]) ** 2).sum(-1)            # [K*F, N]
-    ok = (d2 <= radius * radius) & (points[None, :, 2] <= flat[:, 2:3] + reach)
-    surface = np.where(ok, points[None, :, 2], -np.inf).max(axis=1)
+    surface = surface_beneath(flat, points, radius, reach)
     depth = np.where(np.isfinite(surface), surface - flat[:, 2], 0.0).reshape(k_count, f_count)
     lift = np.clip(depth, 0.0, None).max(axis=1)
     padded = np.pad(lift, 2, mode="edge")

@@ -10,7 +10,7 @@ import numpy as np
 from ..errors import ForecastError
 from ..rig.frame_rate import resample_forecast, resample_nearest
 from . import bones, rigify
-from .contact_modes import limb_pins, surface_beneath
+from .contact_modes import foot_surface, limb_pins
 from .contacts import apply_contact_ik, contact_pins, ground_lift
 
 
@@ -51,7 +51,7 @@ def _limb_pins(settings, joint: int, foot: bool, keyed_m, contacts, scene_m, las
     stood_on = np.nan
     if mode == "GROUND":
         last = last_joints[joint][None]
-        stood_on = surface_beneath(last, scene_m)[0]
+        stood_on = foot_surface(last, scene_m)[0]
         if not np.isfinite(stood_on):
             stood_on = float(last[0, 2])                 # nothing sampled beneath it: its own height
     pinned, where = limb_pins(mode, keyed_m[:, joint], contacts[:, joint, 3] > 0.5, contacts[:, joint, :3],

@@ -43,7 +43,7 @@ def test_ground_pins_feet_to_steps_near_the_floor_they_stood_on_never_to_a_table
                           [1.5, 0.0, 0.76],      # on the table top, as the network put it
                           [-0.8, 0.0, 0.22],     # on a 20 cm step
                           [0.3, 0.0, 0.3]])      # in the air
-    stood_on = modes.surface_beneath(np.array([[0.0, 0.0, 0.03]]), scene)[0]
+    stood_on = modes.foot_surface(np.array([[0.0, 0.0, 0.03]]), scene)[0]
     assert np.isclose(stood_on, 0.0)
     pinned, where = modes.limb_pins("GROUND", positions, np.ones(4, bool), positions, scene, 0.05, stood_on)
     assert pinned.tolist() == [True, False, True, False]
