@@ -2,9 +2,12 @@
 skinned SMPL-X-named character keyed with a walk toward the chair.
 
 `build_demo(bpy, api, world)` makes it from `model.world.demo_world.demo_world`; `run_demo(bpy, api,
-out)` also forecasts from the last walked frame with the shipped weights, renders preview frames
+out)` also forecasts from the last walked frame with the shipped weights, dresses the scene for its
+pictures (demo_pictures.py: the past as ghosts, the paths, red contact markers, the strong part of
+the contact map, a camera on the character and the chair), renders frames and the filmstrip
 (Workbench), saves the .blend and checks the promises of the demo (heading to the chair, no foot in
-the floor, no root in the furniture). `build_character` is also the benchmark's character.
+the floor, no root in the furniture, the contact markers in the pictures). `build_character` (its
+body: mannequin.py) is also the benchmark's character.
 
 A developer tool that runs from the source tree (dev/ is not in the extension zip): `api` is the
 installed extension's public API (`import contact_forecast`, see contact_forecast_addon/api.py).
@@ -20,6 +23,10 @@ import numpy as np
 from model.skeleton import SMPLX22
 from model.world.demo_world import DemoWorld, check_forecast, demo_world
 
+from . import demo_pictures as pictures
+from .demo_pictures import flat_material
+from .mannequin import mannequin_mesh_arrays
+
 # Each joint's bone points at this child joint; bones of the other joints (leaves) continue their
 # parent's direction.
 PRIMARY_CHILD = {"pelvis": "spine1", "spine1": "spine2", "spine2": "spine3", "spine3": "neck", "neck": "head",
@@ -29,10 +36,8 @@ PRIMARY_CHILD = {"pelvis": "spine1", "spine1": "spine2", "spine2": "spine3", "sp
                  "left_shoulder": "left_elbow", "right_shoulder": "right_elbow",
                  "left_elbow": "left_wrist", "right_elbow": "right_wrist"}
 LEAF_LENGTH = {"head": 0.2, "left_foot": 0.06, "right_foot": 0.06, "left_wrist": 0.09, "right_wrist": 0.09}
-# Limb thickness (m) of the skin around each bone.
-RADIUS = {"pelvis": 0.13, "spine1": 0.13, "spine2": 0.13, "spine3": 0.13, "neck": 0.055, "head": 0.095,
-          "hip": 0.075, "knee": 0.055, "ankle": 0.04, "foot": 0.03, "collar": 0.05, "shoulder": 0.045,
-          "elbow": 0.038, "wrist": 0.03}
+CAMERA_LENS = 30.0                      # mm, on the default 36 mm sensor
+BODY_COLOUR = (0.62, 0.6, 0.56)        # a neutral light grey: the rig as forecast
 BOX_COLOURS = {"floor": (0.55, 0.52, 0.48), "ceiling": (0.8, 0.8, 0.8), "wall": (0.78, 0.76, 0.72),
                "platform": (0.5, 0.45, 0.4), "step": (0.5, 0.45, 0.4), "furniture": (0.45, 0.3, 0.2),
                "step_box": (0.35, 0.45, 0.55), "clutter": (0.4, 0.5, 0.35)}
@@ -53,10 +58,6 @@ def bone_tails(heads: np.ndarray) -> np.ndarray:
                 d = np.array([0.0, 0.0, 1.0])
             tails[j] = heads[j] + d * LEAF_LENGTH[name]
     return tails
-
-
-def _radius(name: str) -> float:
-    return RADIUS.get(name, RADIUS.get(name.split("_", 1)[-1], 0.04))
 
 
 def box_mesh_arrays(boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -101,30 +102,20 @@ def _mesh_from_arrays(bpy, name: str, verts: np.ndarray, faces) -> object:
     return mesh
 
 
-def _material(bpy, name: str, colour) -> object:
-    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
-    mat.diffuse_color = (*colour, 1.0)                   # Workbench and the Solid view
-    if bpy.app.version < (5, 0, 0):
-        mat.use_nodes = True                             # always on (and deprecated) from 5.0
-    bsdf = mat.node_tree.nodes.get("Principled BSDF") if mat.node_tree else None
-    if bsdf is not None:
-        bsdf.inputs["Base Color"].default_value = (*colour, 1.0)
-    return mat
-
-
 def add_boxes(bpy, name: str, boxes: np.ndarray, colour, collection) -> object:
     """One mesh object holding `boxes` [K, 6]."""
     verts, faces = box_mesh_arrays(np.asarray(boxes, float))
     obj = bpy.data.objects.new(name, _mesh_from_arrays(bpy, name, verts, faces))
-    obj.data.materials.append(_material(bpy, f"{name} material", colour))
+    obj.data.materials.append(flat_material(bpy, f"{name} material", colour))
     collection.objects.link(obj)
     return obj
 
 
 def build_character(bpy, rest_joints: np.ndarray, name: str = "Character", collection=None,
-                    colour=(0.85, 0.55, 0.35)) -> object:
+                    colour=BODY_COLOUR) -> object:
     """An armature with the 22 SMPL-X joints as bones (heads at `rest_joints` [22, 3], world metres,
-    object at the origin) and a mesh skinned to it (one tube per bone, an Armature modifier)."""
+    object at the origin) and a smooth body skinned to it (mannequin.py: one shaped capsule per bone,
+    rigidly weighted to it; an Armature modifier)."""
     collection = collection or bpy.context.scene.collection
     sk = SMPLX22
     heads = np.asarray(rest_joints, float)
@@ -150,10 +141,11 @@ def build_character(bpy, rest_joints: np.ndarray, name: str = "Character", colle
     for pb in rig.pose.bones:
         pb.rotation_mode = 'QUATERNION'
 
-    radii = np.array([_radius(n) for n in sk.joints])
-    verts, faces, owner = tube_mesh_arrays(heads, tails, radii)
+    lateral = heads[sk.index("left_hip")] - heads[sk.index("right_hip")]
+    verts, faces, owner = mannequin_mesh_arrays(heads, tails, sk.joints, lateral)
     body = bpy.data.objects.new(f"{name} body", _mesh_from_arrays(bpy, f"{name} body", verts, faces))
-    body.data.materials.append(_material(bpy, f"{name} skin", colour))
+    body.data.shade_smooth()
+    body.data.materials.append(flat_material(bpy, f"{name} skin", colour))
     collection.objects.link(body)
     for j, joint in enumerate(sk.joints):
         group = body.vertex_groups.new(name=joint)
@@ -164,11 +156,31 @@ def build_character(bpy, rest_joints: np.ndarray, name: str = "Character", colle
     return rig
 
 
-def _look_at(camera, target) -> None:
-    from mathutils import Vector
+def chair_points(world: DemoWorld) -> np.ndarray:
+    """[4, 3] points that bound the chair walked to: its seat's front and back on the floor, the
+    front of the seat and the top of the backrest (world metres)."""
+    seat = world.seat
+    back = seat.front - seat.depth * np.array([np.cos(seat.yaw), np.sin(seat.yaw)])
+    floor = world.scene.levels[seat.level].z
+    return np.array([[*seat.front, floor], [*back, floor], [*seat.front, seat.height], [*back, seat.height + 0.45]])
 
-    direction = Vector(tuple(target)) - camera.location
-    camera.rotation_euler = direction.to_track_quat('-Z', 'Y').to_euler()
+
+def frame_view(camera, world: DemoWorld, joints: np.ndarray, aspect: float = 16 / 9) -> None:
+    """Place and aim `camera` (for pictures of `aspect`, width / height) to see the character's
+    `joints` [K, J, 3] (in time order) and the chair, from the side of their walk, with no wall, step
+    or furniture in the way."""
+    chair = chair_points(world)
+    here = world.joints[world.forecast_frame, 0]
+    walk = joints[-1, 0, :2] - joints[0, 0, :2]          # seen from its side, the trail spreads across
+    side = np.array([-walk[1], walk[0]])
+    seat_top = chair[2:].mean(0)
+    keys = np.array([here, joints[-1, 0], seat_top])
+    solid = ~np.isin(world.kinds, ["floor", "ceiling"])
+    points = np.concatenate([joints.reshape(-1, 3), chair])
+    half_width = 0.5 * camera.data.sensor_width / camera.data.lens
+    location, target = pictures.choose_view(points, keys, side, world.boxes[solid], half_width, aspect)
+    camera.location = tuple(location)
+    pictures.aim(camera, target)
 
 
 def build_demo(bpy, api, world: DemoWorld) -> dict:
@@ -201,17 +213,10 @@ def build_demo(bpy, api, world: DemoWorld) -> dict:
     scene.frame_end = f + 2 + 60
     scene.frame_set(f + 2)
 
-    # The camera looks down from above the (unrendered) ceiling, behind and beside the character,
-    # so the room's walls do not hide the walk to the chair.
-    here, chair = joints[f, 0], np.asarray(world.seat.front, float)
-    ahead = (chair - here[:2]) / max(np.linalg.norm(chair - here[:2]), 1e-9)
-    side = np.array([-ahead[1], ahead[0]])
-    look = np.r_[here[:2] + 0.5 * (chair - here[:2]), here[2] - 0.6]
     cam = bpy.data.objects.new("Demo camera", bpy.data.cameras.new("Demo camera"))
     scene.collection.objects.link(cam)
-    cam.location = tuple(np.r_[look[:2] - 2.6 * ahead + 1.4 * side, world.scene.ceiling + 1.6])
-    cam.data.lens = 22
-    _look_at(cam, look)
+    cam.data.lens = CAMERA_LENS
+    frame_view(cam, world, joints[max(f - 30, 0):f + 61])
     scene.camera = cam
     sun = bpy.data.objects.new("Demo light", bpy.data.lights.new("Demo light", 'SUN'))
     sun.rotation_euler = (0.6, 0.2, 0.8)
@@ -242,34 +247,38 @@ def evaluated_heads(bpy, rig, frames, joints=None) -> np.ndarray:
     return np.array(out)
 
 
-def _show_in_renders(bpy, result, marker_radius: float = 0.05, point_radius: float = 0.035) -> None:
-    """Empties never render: give each contact empty a small red ball as a child (it shrinks with the
-    empty when the joint is out of contact), and draw the contact-map points larger."""
-    import bmesh
-
-    mesh = bpy.data.meshes.new("Demo contact marker")
-    bm = bmesh.new()
-    bmesh.ops.create_icosphere(bm, subdivisions=2, radius=marker_radius)
-    bm.to_mesh(mesh)
-    bm.free()
-    mesh.materials.append(_material(bpy, "Demo contact marker", (0.9, 0.1, 0.1)))
-    for name in result.contact_empties:
-        empty = bpy.data.objects[name]
-        marker = bpy.data.objects.new(f"{name} marker", mesh)
-        marker.parent = empty
-        bpy.context.scene.collection.objects.link(marker)
+def stage_pictures(bpy, world: DemoWorld, made: dict, result, frame: int) -> dict:
+    """Dress the forecast demo for its pictures (demo_pictures.py): ghosts of the body over the
+    observed second, the past and forecast root paths on the ground, red contact markers, the
+    contact map only where it is strong, and the camera framing the past, the forecast and the chair.
+    `frame` is the last observed scene frame. Returns the objects made by role."""
+    pictures_collection = bpy.data.collections.new("Demo pictures")
+    bpy.context.scene.collection.children.link(pictures_collection)
+    rig = made["rig"]
+    body = next(o for o in rig.children if o.type == 'MESH')
+    past_frames = np.arange(frame - 29, frame + 1)
+    past = evaluated_heads(bpy, rig, past_frames)
+    ghosts = pictures.add_ghosts(bpy, body, past_frames[[1, 8, 15, 22]], pictures_collection)
+    past_path = pictures.add_path(bpy, "Demo past path", pictures.ground_path(past), pictures.PAST_PATH_COLOUR,
+                                  pictures_collection)
+    future = np.concatenate([past[-1:], result.joints])
+    future_path = pictures.add_path(bpy, "Demo forecast path", pictures.ground_path(future),
+                                    pictures.FORECAST_PATH_COLOUR, pictures_collection)
+    markers = pictures.add_contact_markers(bpy, result.contact_empties, pictures_collection)
     preview = bpy.data.objects.get(result.preview or "")
-    for mod in getattr(preview, "modifiers", []):
-        group = getattr(mod, "node_group", None)
-        for item in getattr(getattr(group, "interface", None), "items_tree", []):
-            if getattr(item, "name", "") == "Radius" and getattr(item, "in_out", "") == "INPUT":
-                mod[item.identifier] = point_radius
+    if preview is not None:
+        pictures.only_strong_contacts(bpy, preview)
+    frame_view(made["camera"], world, np.concatenate([past, result.joints]))
+    return {"ghosts": ghosts, "past_path": past_path, "forecast_path": future_path, "markers": markers,
+            "preview": preview}
 
 
-def run_demo(bpy, api, out: Path, seed: int = 0, render_frames=(10, 30, 60), resolution=(640, 360)) -> dict:
-    """Build the demo, forecast with the shipped weights through `api` (the add-on's API), render and
-    save into `out`; returns the report (timings, checks, files). The scene is built in the current,
-    empty file."""
+def run_demo(bpy, api, out: Path, seed: int = 0, render_frames=(10, 30, 60), resolution=(640, 360),
+             panel_resolution=(384, 216)) -> dict:
+    """Build the demo, forecast with the shipped weights through `api` (the add-on's API), render the
+    frames `render_frames` after the last observed one and the filmstrip, and save into `out`;
+    returns the report (timings, checks of the forecast and of the pictures, files). The scene is
+    built in the current, empty file."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -285,22 +294,28 @@ def run_demo(bpy, api, out: Path, seed: int = 0, render_frames=(10, 30, 60), res
     feet = heads[:, [SMPLX22.index(n) for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]]
     checks = check_forecast(world, heads[:, 0], feet)
 
-    _show_in_renders(bpy, result)
+    staged = stage_pictures(bpy, world, made, result, frame)
     scene = bpy.context.scene
     configure_workbench(scene, resolution)
-    renders = []
+    shown = {}
+    fps = scene.render.fps / scene.render.fps_base
     for k in render_frames:
-        scene.frame_set(frame + int(k))
         path = out / f"forecast_{int(k):02d}.png"
-        scene.render.filepath = str(path)
-        bpy.ops.render.render(write_still=True)
-        renders.append(str(path))
+        shown[str(path)] = pictures.render_frame(bpy, frame + int(k), path, f"forecast +{int(k) / fps:.2f} s")
+    filmstrip = out / "filmstrip.png"
+    panels = pictures.render_filmstrip(bpy, staged, frame, filmstrip, panel_resolution)
+    pictured = pictures.picture_checks(bpy, {**shown, **panels}, filmstrip, panel_resolution)
+    checks["pictures"] = {k: v for k, v in pictured.items() if k != "problems"}
+    checks["problems"] += pictured["problems"]
+    checks["ok"] = not checks["problems"]
+    renders = list(shown)
     scene.frame_set(frame)
     blend = out / "demo.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     report = {"scene_seed": world.seed, "forecast_frame": frame, "frames_keyed": int(len(frames)),
               "contacts_found": result.contacts_found, "warnings": list(result.warnings),
               "timings_s": {"build": t1 - t0, "forecast": t2 - t1, **{k: float(v) for k, v in result.timings.items()}},
-              "checks": checks, "blend": str(blend), "renders": renders}
+              "checks": checks, "blend": str(blend), "renders": renders,
+              "filmstrip": str(filmstrip)}
     (out / "demo_report.json").write_text(json.dumps(report, indent=1))
     return report

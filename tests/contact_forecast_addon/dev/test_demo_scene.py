@@ -38,3 +38,39 @@ def test_the_room_has_every_box_and_the_character_is_skinned(blender, built):
     assert {g.name for g in body.vertex_groups} == {b.name for b in made["rig"].data.bones}
     assert made["ceiling"].hide_render and not made["ceiling"].hide_viewport
     assert bpy.context.scene.camera == made["camera"]
+
+
+@pytest.fixture
+def small_demo(blender, blender_scene, tmp_path):
+    """The whole demo (forecast with the shipped weights, frames and filmstrip) at a small size."""
+    api = importlib.import_module("contact_forecast")
+    report = demo_scene.run_demo(blender.bpy, api, tmp_path, render_frames=(30,), resolution=(320, 180),
+                                 panel_resolution=(320, 180))
+    return report, tmp_path
+
+
+def test_the_demo_pictures_show_the_red_contact_markers_and_the_filmstrip(small_demo):
+    report, out = small_demo
+    assert report["checks"]["ok"], report["checks"]["problems"]
+    pixels = report["checks"]["pictures"]["marker_pixels"]
+    assert pixels["forecast_30.png"] >= 4
+    assert all(pixels[f"filmstrip_panel_{k}.png"] >= 4 for k in range(1, 5))
+    assert pixels["filmstrip_panel_0.png"] == 0                 # the past: no forecast contacts yet
+    assert report["checks"]["pictures"]["filmstrip_size"] == [5 * 320 + 4 * 4, 180]
+    assert (out / "filmstrip.png").is_file()
+
+
+def test_the_picture_check_fails_when_the_markers_are_not_drawn(blender, small_demo):
+    bpy = blender.bpy
+    report, out = small_demo
+    for obj in bpy.data.objects:
+        if obj.name.endswith(" marker"):
+            obj.hide_render = True
+    frame = report["forecast_frame"] + 30
+    png = out / "no_markers.png"
+    expected = demo_scene.pictures.render_frame(bpy, frame, png, "no markers")
+    checks = demo_scene.pictures.picture_checks(bpy, {str(png): expected}, out / "filmstrip.png", (320, 180))
+    assert expected > 0
+    assert checks["marker_pixels"]["no_markers.png"] == 0
+    assert checks["problems"] == [f"no_markers.png shows {expected} contact(s) but only 0 marker-red pixels "
+                                  "(at least 4)"]
