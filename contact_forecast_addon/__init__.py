@@ -33,6 +33,7 @@ def register():
     from .environment import torch_install
     from .environment import torch_status as status
     from .ui.classes import CLASSES
+    from .ui.live import register_live
     from .ui.properties import ContactForecastSceneSettings
 
     torch_install.activate(_packages_folder())     # a PyTorch installed by Install PyTorch
@@ -40,6 +41,7 @@ def register():
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     bpy.types.Scene.contact_forecast = bpy.props.PointerProperty(type=ContactForecastSceneSettings)
+    register_live()
     rig_removal.add_handler()
     if sys.modules.get(API_MODULE) in (None, api):
         sys.modules[API_MODULE] = api
@@ -52,10 +54,12 @@ def unregister():
     from .blender_data import rig_removal
     from .environment import torch_install
     from .ui.classes import CLASSES
+    from .ui.live import unregister_live
 
     if sys.modules.get(API_MODULE) is api:
         del sys.modules[API_MODULE]
     rig_removal.remove_handler()
+    unregister_live()
     del bpy.types.Scene.contact_forecast
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)

@@ -21,7 +21,7 @@ import numpy as np
 
 from .blender_data import ownership, user_keys
 from .environment.weights import checkpoint_info, load_forecaster
-from .errors import ForecastError
+from .errors import ForecastCancelled, ForecastError
 from .read import scene_points
 from .read.armature import armature_object, collection_named
 from .read.joint_map import describe_joint_map, resolve_joint_map
@@ -32,7 +32,8 @@ from .write.contacts import preview_joint_index, show_contacts
 from .write.keys import key_forecast
 from .write.motion_paths import path_bones, restore_motion_paths, show_motion_paths
 
-__all__ = ["ForecastSettings", "ForecastResult", "ForecastError", "forecast", "key_prediction",
+__all__ = ["ForecastSettings", "ForecastResult", "ForecastError", "ForecastCancelled", "forecast",
+           "forecast_steps", "key_prediction",
            "clear", "clear_orphaned", "has_orphaned", "apply", "sharing_the_action", "has_forecast",
            "resolve_joint_map", "describe_joint_map", "load_forecaster", "checkpoint_info", "AUTO"]
 
@@ -55,6 +56,7 @@ class ForecastResult:
     warnings: list = field(default_factory=list)
     contact_empties: list = field(default_factory=list)   # names of the contact-point empties
     preview: str = ""               # name of the contact-map preview object ("" when none was made)
+    scene_reused: bool = False      # the scene points of the forecast before were reused (scene unchanged)
 
     @property
     def contacts_found(self) -> int:
@@ -74,11 +76,29 @@ def forecast(context, armature, frame: int | None = None, settings: ForecastSett
              progress=None) -> ForecastResult:
     """Forecast `armature` (object or name) from `frame` (default: the current frame) and key it into a
     forecast action; a forecast already shown on it is replaced. `progress(fraction, text)` is told
-    how far it got. Raises ForecastError (nothing changed) on any bad input."""
+    how far it got; when it returns False the forecast stops and raises ForecastCancelled, with nothing
+    in the file changed. Raises ForecastError (nothing changed) on any bad input."""
+    steps = forecast_steps(context, armature, frame, settings)
+    try:
+        while True:
+            fraction, text = next(steps)
+            if progress is not None and progress(fraction, text) is False:
+                steps.close()           # runs the steps' own cleanup: the file is as before
+                raise ForecastCancelled("The forecast was cancelled; nothing was changed")
+    except StopIteration as done:
+        if progress is not None:
+            progress(1.0, "Done")
+        return done.value
+
+
+def forecast_steps(context, armature, frame: int | None = None, settings: ForecastSettings | None = None):
+    """The forecast as a generator of (fraction done, what comes next), returning the ForecastResult:
+    a modal operator runs one step per timer event and may close it between steps (Esc). Every step
+    before the keying changes nothing in the file, or undoes it when closed; the keying and what
+    follows run without a pause."""
     settings = settings or ForecastSettings()
-    report = progress or (lambda fraction, text: None)
     t_start = time.perf_counter()
-    report(0.0, "Loading the model")
+    yield 0.0, "Loading the model"
     forecaster = load_forecaster(context, settings)
     from ..model.contact import contact_threshold  # the model is imported on first use
     meta = forecaster.meta
@@ -88,13 +108,14 @@ def forecast(context, armature, frame: int | None = None, settings: ForecastSett
     preview_joint = preview_joint_index(settings)
     include = collection_named(settings.include_collection, "include")
     exclude = collection_named(settings.exclude_collection, "exclude")
-    rec, kept = user_keys.show_users_past(obj)
+    yield 0.1, "Reading the past"
+    saved = []
+    rec, kept = user_keys.show_users_past(obj, saved)
     if kept:
         prep.warnings.append(user_keys.kept_message(obj, kept))
     try:
-        report(0.15, "Reading the past")
         window = read_shot_past(context, prep, meta.past, meta.fps)
-        report(0.3, "Sampling the scene")
+        yield 0.25, "Sampling the scene"
         mpu = window.metres_per_unit
         root = window.joints[-1, 0] / mpu
         sample = scene_points.sample_scene(context, obj, root, meta.radius / mpu, meta.num_points,
@@ -103,7 +124,7 @@ def forecast(context, armature, frame: int | None = None, settings: ForecastSett
         scene_points.require_scene(sample, obj, context.scene)
         prep.warnings.extend(scene_points.sample_warnings(sample))
         prep.timings["sample_scene"] = sample.seconds
-        report(0.45, "Running the networks")
+        yield 0.4, "Running the networks"
         distance = settings.contact_distance or meta.contact_distance
         forecaster.eps = contact_threshold(distance, meta.sigma)
         try:
@@ -112,21 +133,21 @@ def forecast(context, armature, frame: int | None = None, settings: ForecastSett
             raise ForecastError(f"The forecast failed on armature {obj.name!r}: {e}") from None
         prep.timings.update(out.timings)
         prep.warnings.extend(out.warnings)
-    except BaseException:
+        yield 0.8, "Keying the forecast"
+    except BaseException:               # an error, or the steps closed (cancelled): the file as it was
         if rec is not None:
             ownership.show_forecast(obj, rec)
+        user_keys.take_back(saved)
         raise
-    report(0.8, "Keying the forecast")
     result = ForecastResult(**key_forecast(context, prep, window, out.joints / mpu, out.contact_points, meta.fps,
                                            settings, rec, ground_points=sample.points))
     result.contact_maps = out.contact_maps
     result.scene_points = sample.points
     result.network_joints = out.joints / mpu
-    report(0.9, "Showing the contacts")
+    result.scene_reused = sample.reused
     show_contacts(context, prep, result, settings, meta.fps, mpu, preview_joint)
     _show_paths(context, prep, result, settings)
     result.timings["total"] = time.perf_counter() - t_start
-    report(1.0, "Done")
     return result
 
 
@@ -154,7 +175,8 @@ def key_prediction(context, armature, joints, contact_points=None, frame: int | 
             raise ForecastError(f"contact_maps have shape {contact_maps.shape}; expected "
                                 f"[{len(joints)}, 22, {len(scene_points)}] (frames, joints, scene points)")
     prep = prepare_shot(context, armature, frame, settings.joint_map, _frames_to_key(settings, len(joints)), fps)
-    rec, kept = user_keys.show_users_past(prep.obj)
+    saved = []
+    rec, kept = user_keys.show_users_past(prep.obj, saved)
     if kept:
         prep.warnings.append(user_keys.kept_message(prep.obj, kept))
     try:
@@ -162,6 +184,7 @@ def key_prediction(context, armature, joints, contact_points=None, frame: int | 
     except BaseException:
         if rec is not None:
             ownership.show_forecast(prep.obj, rec)
+        user_keys.take_back(saved)
         raise
     cp = np.zeros(joints.shape[:2] + (4,)) if contact_points is None else np.array(contact_points, np.float64)
     cp[..., :3] *= window.metres_per_unit

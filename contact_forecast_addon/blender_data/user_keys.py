@@ -60,9 +60,10 @@ def user_keys(obj) -> list[tuple[str, int, float, float, str]]:
     return found
 
 
-def keep_user_keys(obj) -> int:
+def keep_user_keys(obj, saved: list | None = None) -> int:
     """Move the keys the user set in the shown forecast into their own action (made when the rig had
-    none); the forecast stays shown. Returns how many keys were moved."""
+    none); the forecast stays shown. Returns how many keys were moved. With `saved`, what the move
+    changed is appended to it, for `take_back`."""
     import bpy
 
     found = user_keys(obj)
@@ -78,12 +79,56 @@ def keep_user_keys(obj) -> int:
     keying.assign_action(obj, user, rec.user_slot)
     try:
         bag = keying.channelbag(obj, user)
+        if saved is not None:
+            saved.append((obj, rec, user, {(path, index): _curve_state(keying.find_fcurve(bag, path, index))
+                                           for path, index, *_ in found}))
         if not rec.user_slot:
             obj[ownership.RECORD]["user_slot"] = keying.assigned_slot_identifier(obj)
         put_keys(bag, found)
     finally:
         keying.assign_action(obj, rec.forecast_action, rec.user_slot)
     return len(found)
+
+
+def _curve_state(fc) -> dict | None:
+    """All a curve's keys are (frames, values, handles and their kinds), to put back; None for no curve."""
+    if fc is None:
+        return None
+    points = fc.keyframe_points
+    state = {}
+    for prop in ("co", "handle_left", "handle_right"):
+        state[prop] = np.empty(2 * len(points), np.float32)
+        points.foreach_get(prop, state[prop])
+    state["kinds"] = [(kp.interpolation, kp.handle_left_type, kp.handle_right_type) for kp in points]
+    return state
+
+
+def take_back(saved: list) -> None:
+    """Undo what `keep_user_keys` changed (a cancelled or failed forecast leaves the file as it was):
+    the user's curves as they were, an action it made removed."""
+    import bpy
+
+    for obj, rec, user, curves in reversed(saved):
+        if rec.user_action is None:
+            record = obj[ownership.RECORD]
+            del record["user_action"]
+            record["user_slot"], record["user_fake_user"] = rec.user_slot, int(rec.user_fake_user)
+            bpy.data.actions.remove(user)
+            continue
+        bag = keying.slot_channelbag(user, rec.user_slot)
+        for (path, index), state in curves.items():
+            fc = keying.find_fcurve(bag, path, index)
+            if state is None:
+                bag.fcurves.remove(fc)
+                continue
+            fc.keyframe_points.clear()
+            fc.keyframe_points.add(len(state["kinds"]))
+            fc.keyframe_points.foreach_set("co", state["co"])
+            for kp, (interpolation, left, right) in zip(fc.keyframe_points, state["kinds"]):
+                kp.interpolation, kp.handle_left_type, kp.handle_right_type = interpolation, left, right
+            fc.keyframe_points.foreach_set("handle_left", state["handle_left"])
+            fc.keyframe_points.foreach_set("handle_right", state["handle_right"])
+    saved.clear()
 
 
 def put_keys(bag, found) -> None:
@@ -96,10 +141,11 @@ def put_keys(bag, found) -> None:
         fc.update()
 
 
-def show_users_past(obj) -> tuple[ownership.ForecastRecord | None, int]:
+def show_users_past(obj, saved: list | None = None) -> tuple[ownership.ForecastRecord | None, int]:
     """Before a forecast reads the past of a rig showing one: the user's keys moved into their action,
-    which is shown (`ownership.show_forecast` shows the forecast again). (record, keys moved)."""
-    kept = keep_user_keys(obj)
+    which is shown (`ownership.show_forecast` shows the forecast again; `take_back(saved)` undoes the
+    move). (record, keys moved)."""
+    kept = keep_user_keys(obj, saved)
     rec = ownership.record_of(obj)
     if rec is not None:
         ownership.show_user_action(obj, rec)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import time
 from collections import OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -41,6 +41,7 @@ class SceneSample:
     seconds: float = 0.0
     excluded: list = field(default_factory=list)   # the character's own objects that were left out
     bad_vertices: list = field(default_factory=list)   # objects with NaN or infinite vertices (left out)
+    reused: bool = False            # the points of the sampling before, the scene being unchanged
 
 
 def character_objects(armature) -> set:
@@ -77,6 +78,8 @@ _TABLES: OrderedDict = OrderedDict()      # mesh key -> [MeshTable, the sampling
 TABLE_BUDGET = 1 << 30                  # bytes of tables kept between forecasts
 TABLE_IDLE = 8                          # samplings a table is kept unused (a file closed, a mesh deleted)
 _SAMPLINGS = [0]
+_SAMPLES: dict = {}                      # armature name -> (stamp, SceneSample): the last sampling of each rig
+KEPT_SAMPLES = 8
 
 
 def _table_key(mesh) -> tuple:
@@ -147,7 +150,6 @@ def sample_scene(context, armature, center, radius: float, count: int, seed: int
     from ..blender_data import ownership
 
     t0 = time.perf_counter()
-    _SAMPLINGS[0] += 1
     depsgraph = context.evaluated_depsgraph_get()
     view_layer = context.view_layer
     own = character_objects(armature)
@@ -189,6 +191,11 @@ def sample_scene(context, armature, center, radius: float, count: int, seed: int
         entry[2].append(np.array(inst.matrix_world, np.float64))
         entry[3].append(owner.name if inst.is_instance else source.name)
         entry[4].append(source.name)
+    stamp = _scene_stamp(meshes, center, radius, count, seed, candidates)
+    last = _SAMPLES.get(armature.name)
+    if last is not None and last[0] == stamp:
+        return replace(last[1], points=last[1].points.copy(), seconds=time.perf_counter() - t0, reused=True)
+    _SAMPLINGS[0] += 1                  # a table's idle count: samplings that read meshes
     used, bad, groups, pairs = set(), set(), [], []
     for mesh, corners, matrices, names, sources in meshes.values():
         matrices = np.stack(matrices)
@@ -216,9 +223,25 @@ def sample_scene(context, armature, center, radius: float, count: int, seed: int
         sampler.add_points(points, area)
         used.update(came_from)
     _drop_idle_tables()
-    return SceneSample(points=sampler.points().astype(np.float64) + center, objects=sorted(used), area=sampler.area,
-                       candidates=candidates, seconds=time.perf_counter() - t0, excluded=sorted(excluded),
-                       bad_vertices=sorted(bad))
+    sample = SceneSample(points=sampler.points().astype(np.float64) + center, objects=sorted(used),
+                         area=sampler.area, candidates=candidates, seconds=time.perf_counter() - t0,
+                         excluded=sorted(excluded), bad_vertices=sorted(bad))
+    _SAMPLES.pop(armature.name, None)
+    _SAMPLES[armature.name] = (stamp, sample)
+    while len(_SAMPLES) > KEPT_SAMPLES:
+        _SAMPLES.pop(next(iter(_SAMPLES)))
+    return sample
+
+
+def _scene_stamp(meshes: dict, center, radius: float, count: int, seed: int, candidates: int) -> tuple:
+    """What a sampling depends on, read without a vertex: each evaluated mesh's identity, session id
+    (new whenever its geometry is evaluated again) and sizes, every placement of it, and the sphere.
+    Objects a forecast makes are never in `meshes`, so a forecast does not change the stamp."""
+    parts = [(tuple(center), float(radius), int(count), int(seed), candidates)]
+    for mesh, _corners, matrices, names, _sources in meshes.values():
+        parts.append((mesh.as_pointer(), mesh.session_uid, len(mesh.vertices), len(mesh.polygons),
+                      np.stack(matrices).tobytes(), tuple(names)))
+    return tuple(parts)
 
 
 def require_scene(sample: SceneSample, armature, scene) -> None:

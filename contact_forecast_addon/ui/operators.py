@@ -14,7 +14,7 @@ from ..environment.weights import preferences_of
 from ..errors import ForecastError
 from ..read.armature import armature_object
 from .preferences import install_source_items
-from .properties import settings_of
+from .properties import panel_forecast_settings, record_failure, record_result, settings_of
 
 
 class CONTACT_FORECAST_OT_check_environment(bpy.types.Operator):
@@ -44,13 +44,6 @@ def _target_armature(op, context):
     return context.active_object
 
 
-def _format_timings(timings: dict) -> str:
-    names = (("read_past", "read"), ("sample_scene", "scene"), ("contact_net", "contacts"),
-             ("motion_net", "motion"), ("retarget", "solve"), ("keying", "keys"),
-             ("contact_empties", "empties"), ("preview", "preview"), ("total", "total"))
-    return " · ".join(f"{label} {timings[k] * 1000:.0f} ms" for k, label in names if k in timings)
-
-
 def _unexpected(op, context, what: str):
     trace = traceback.format_exc()
     print(trace)
@@ -65,6 +58,8 @@ class CONTACT_FORECAST_OT_forecast(bpy.types.Operator):
     bl_idname = "contact_forecast.forecast"
     bl_label = "Forecast"
     bl_options = {'REGISTER', 'UNDO'}
+    _steps = None
+    _timer = None
 
     armature: bpy.props.StringProperty(
         name="Armature", description="Armature object name (empty: the panel's or the active one)")
@@ -72,20 +67,11 @@ class CONTACT_FORECAST_OT_forecast(bpy.types.Operator):
 
     def settings(self, context) -> settings_table.ForecastSettings:
         """Each setting from this operator where it was given, else from the panel, else the default."""
-        panel = settings_of(context)
-        given = self.properties.is_property_set
-        values = {}
-        for s in settings_table.SETTINGS:
-            if given(s.name):
-                values[s.name] = getattr(self, s.name)
-            elif s.panel:
-                values[s.name] = panel.setting(s)
-        if not given("joint_map"):
-            values["joint_map"] = panel.joint_map_choice() or settings_table.AUTO
-        return settings_table.ForecastSettings(**values)
+        return panel_forecast_settings(context, {s.name: getattr(self, s.name) for s in settings_table.SETTINGS
+                                                 if self.properties.is_property_set(s.name)})
 
     def execute(self, context):
-        panel = settings_of(context)
+        """All steps at once (scripts, headless); the window's progress indicator follows."""
         wm = context.window_manager
         wm.progress_begin(0, 100)
         try:
@@ -93,21 +79,65 @@ class CONTACT_FORECAST_OT_forecast(bpy.types.Operator):
                                   None if self.frame < 0 else self.frame, self.settings(context),
                                   progress=lambda f, _text: wm.progress_update(int(100 * f)))
         except ForecastError as e:
-            panel.last_failed, panel.last_summary = True, str(e)
-            panel.last_timings = panel.last_warnings = ""
-            self.report({'ERROR'}, str(e))
-            return {'CANCELLED'}
+            return self._failed(context, e)
         except Exception:
             return _unexpected(self, context, "The forecast")
         finally:
             wm.progress_end()
-        panel.last_failed = False
-        panel.last_armature = result.armature
-        panel.last_summary = (f"{result.armature}: frames {result.frames[0]:g}-{result.frames[-1]:g} keyed, "
-                              f"{result.contacts_found} joint contacts ({result.joint_map})")
-        panel.last_timings = _format_timings(result.timings)
-        panel.last_warnings = "\n".join(result.warnings)
-        self.report({'INFO'}, f"Forecast keyed on {result.armature} ({panel.last_timings})")
+        return self._done(context, result)
+
+    def invoke(self, context, event):
+        """In the interface: one step per timer event, progress in the status bar, Esc cancels."""
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        try:
+            self._steps = api.forecast_steps(context, _target_armature(self, context),
+                                             None if self.frame < 0 else self.frame, self.settings(context))
+        except ForecastError as e:
+            return self._failed(context, e)
+        wm = context.window_manager
+        wm.progress_begin(0, 100)
+        self._timer = wm.event_timer_add(0.01, window=context.window)
+        wm.modal_handler_add(self)
+        return {'RUNNING_MODAL'}
+
+    def modal(self, context, event):
+        if event.type == 'ESC':
+            self._steps.close()         # the steps undo what they did: the file is as before
+            self._stop(context)
+            self.report({'WARNING'}, "Forecast cancelled: nothing was changed")
+            return {'CANCELLED'}
+        if event.type != 'TIMER':
+            return {'RUNNING_MODAL'}    # nothing else reaches the scene while the forecast reads it
+        try:
+            fraction, text = next(self._steps)
+        except StopIteration as done:
+            self._stop(context)
+            return self._done(context, done.value)
+        except ForecastError as e:
+            self._stop(context)
+            return self._failed(context, e)
+        except Exception:
+            self._stop(context)
+            return _unexpected(self, context, "The forecast")
+        context.window_manager.progress_update(int(100 * fraction))
+        context.workspace.status_text_set(f"Contact Forecast: {text} ({100 * fraction:.0f} %) · Esc to cancel")
+        return {'RUNNING_MODAL'}
+
+    def _stop(self, context) -> None:
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        context.workspace.status_text_set(None)
+
+    def _failed(self, context, error: ForecastError):
+        record_failure(context, str(error))
+        self.report({'ERROR'}, str(error))
+        return {'CANCELLED'}
+
+    def _done(self, context, result):
+        record_result(context, result)
+        self.report({'INFO'}, f"Forecast keyed on {result.armature} ({settings_of(context).last_timings})")
         for w in result.warnings:
             self.report({'WARNING'}, w)
         return {'FINISHED'}

@@ -39,6 +39,9 @@ class ContactForecastSceneSettings(bpy.types.PropertyGroup):
     key_step: bpy.props.IntProperty(
         name="Key Every", default=1, min=1, max=30,
         description="Apply writes a key every this many frames (and on the last)")
+    live_delay: bpy.props.FloatProperty(
+        name="Delay", default=0.3, min=0.0, max=5.0, subtype='TIME_ABSOLUTE', unit='TIME_ABSOLUTE',
+        description="Live forecasts again this long after the last change to the past")
     # The last forecast, for the panel.
     last_armature: bpy.props.StringProperty()
     last_summary: bpy.props.StringProperty()
@@ -69,3 +72,38 @@ for _setting in settings_table.SETTINGS:
 
 def settings_of(context) -> ContactForecastSceneSettings:
     return context.scene.contact_forecast
+
+
+def panel_forecast_settings(context, given: dict | None = None) -> settings_table.ForecastSettings:
+    """The forecast settings: each one from `given` where it is there, else the panel's, else the default."""
+    panel = settings_of(context)
+    given = given or {}
+    values = {s.name: given[s.name] if s.name in given else panel.setting(s)
+              for s in settings_table.SETTINGS if s.name in given or s.panel}
+    if "joint_map" not in given:
+        values["joint_map"] = panel.joint_map_choice() or settings_table.AUTO
+    return settings_table.ForecastSettings(**values)
+
+
+def format_timings(timings: dict) -> str:
+    names = (("read_past", "read"), ("sample_scene", "scene"), ("contact_net", "contacts"),
+             ("motion_net", "motion"), ("retarget", "solve"), ("keying", "keys"),
+             ("contact_empties", "empties"), ("preview", "preview"), ("total", "total"))
+    return " · ".join(f"{label} {timings[k] * 1000:.0f} ms" for k, label in names if k in timings)
+
+
+def record_result(context, result) -> None:
+    """The panel's status after a forecast: what was keyed, the step times, the warnings."""
+    panel = settings_of(context)
+    panel.last_failed = False
+    panel.last_armature = result.armature
+    panel.last_summary = (f"{result.armature}: frames {result.frames[0]:g}-{result.frames[-1]:g} keyed, "
+                          f"{result.contacts_found} joint contacts ({result.joint_map})")
+    panel.last_timings = format_timings(result.timings)
+    panel.last_warnings = "\n".join(result.warnings)
+
+
+def record_failure(context, message: str) -> None:
+    panel = settings_of(context)
+    panel.last_failed, panel.last_summary = True, message
+    panel.last_timings = panel.last_warnings = ""
