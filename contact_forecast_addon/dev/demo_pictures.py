@@ -248,14 +248,16 @@ def render_frame(bpy, frame: int, path, label: str) -> int:
     return markers_shown(bpy, [o.name for o in empties])
 
 
-def render_filmstrip(bpy, staged: dict, frame: int, path, panel_size=(384, 216)) -> dict:
+def render_filmstrip(bpy, staged: dict, frame: int, path, panel_size=(320, 320)) -> dict:
     """The filmstrip `path`: the past (scene `frame`, the last observed, with the ghosts and the past
     path only) | the forecast at FILMSTRIP_SECONDS; panels of `panel_size` rendered with Workbench
-    next to it (panel_<k>.png) and composed side by side. Returns {panel path: markers expected}."""
+    through staged["filmstrip_camera"] (default: the scene's) next to it (<name>_panel_<k>.png) and
+    composed side by side. Returns {panel path: markers expected}."""
     scene = bpy.context.scene
     path = Path(path)
-    size = scene.render.resolution_x, scene.render.resolution_y
+    size, camera = (scene.render.resolution_x, scene.render.resolution_y), scene.camera
     scene.render.resolution_x, scene.render.resolution_y = panel_size
+    scene.camera = staged.get("filmstrip_camera") or camera
     fps = scene.render.fps / scene.render.fps_base
     forecast_only = [staged["forecast_path"], staged["preview"]]
     panels = {}
@@ -273,6 +275,7 @@ def render_filmstrip(bpy, staged: dict, frame: int, path, panel_size=(384, 216))
             panels[str(panel)] = render_frame(bpy, frame + round(seconds * fps), panel, f"forecast +{seconds:g} s")
     finally:
         scene.render.resolution_x, scene.render.resolution_y = size
+        scene.camera = camera
     write_rgb(bpy, side_by_side([image_rgb(bpy, p) for p in panels]), path)
     return panels
 

@@ -165,19 +165,19 @@ def chair_points(world: DemoWorld) -> np.ndarray:
     return np.array([[*seat.front, floor], [*back, floor], [*seat.front, seat.height], [*back, seat.height + 0.45]])
 
 
-def frame_view(camera, world: DemoWorld, joints: np.ndarray, aspect: float = 16 / 9) -> None:
+def frame_view(camera, world: DemoWorld, joints: np.ndarray, aspect: float = 16 / 9, chair: bool = True) -> None:
     """Place and aim `camera` (for pictures of `aspect`, width / height) to see the character's
-    `joints` [K, J, 3] (in time order) and the chair, from the side of their walk, with no wall, step
-    or furniture in the way."""
-    chair = chair_points(world)
+    `joints` [K, J, 3] (in time order) and, with `chair`, the chair, from the side of their walk,
+    with no wall, step or furniture in the way."""
+    bounds = chair_points(world)
     here = world.joints[world.forecast_frame, 0]
     walk = joints[-1, 0, :2] - joints[0, 0, :2]          # seen from its side, the trail spreads across
     side = np.array([-walk[1], walk[0]])
-    seat_top = chair[2:].mean(0)
-    keys = np.array([here, joints[-1, 0], seat_top])
+    keys = np.array([here, joints[-1, 0]] + ([bounds[2:].mean(0)] if chair else []))
     solid = ~np.isin(world.kinds, ["floor", "ceiling"])
-    points = np.concatenate([joints.reshape(-1, 3), chair])
-    half_width = 0.5 * camera.data.sensor_width / camera.data.lens
+    points = np.concatenate([joints.reshape(-1, 3)] + ([bounds] if chair else []))
+    # The sensor's width spans the longer side of the picture (sensor fit Auto).
+    half_width = 0.5 * camera.data.sensor_width / camera.data.lens * min(aspect, 1.0)
     location, target = pictures.choose_view(points, keys, side, world.boxes[solid], half_width, aspect)
     camera.location = tuple(location)
     pictures.aim(camera, target)
@@ -247,11 +247,12 @@ def evaluated_heads(bpy, rig, frames, joints=None) -> np.ndarray:
     return np.array(out)
 
 
-def stage_pictures(bpy, world: DemoWorld, made: dict, result, frame: int) -> dict:
+def stage_pictures(bpy, world: DemoWorld, made: dict, result, frame: int, panel_aspect: float = 1.0) -> dict:
     """Dress the forecast demo for its pictures (demo_pictures.py): ghosts of the body over the
     observed second, the past and forecast root paths on the ground, red contact markers, the
-    contact map only where it is strong, and the camera framing the past, the forecast and the chair.
-    `frame` is the last observed scene frame. Returns the objects made by role."""
+    contact map only where it is strong, the camera framing the past, the forecast and the chair, and
+    the filmstrip's camera (panels of `panel_aspect`) on the character. `frame` is the last observed
+    scene frame. Returns the objects made by role."""
     pictures_collection = bpy.data.collections.new("Demo pictures")
     bpy.context.scene.collection.children.link(pictures_collection)
     rig = made["rig"]
@@ -268,13 +269,19 @@ def stage_pictures(bpy, world: DemoWorld, made: dict, result, frame: int) -> dic
     preview = bpy.data.objects.get(result.preview or "")
     if preview is not None:
         pictures.only_strong_contacts(bpy, preview)
-    frame_view(made["camera"], world, np.concatenate([past, result.joints]))
+    motion = np.concatenate([past, result.joints])
+    frame_view(made["camera"], world, motion)
+    # The filmstrip's own camera: closer, on the character alone.
+    film = bpy.data.objects.new("Demo filmstrip camera", bpy.data.cameras.new("Demo filmstrip camera"))
+    pictures_collection.objects.link(film)
+    film.data.lens = CAMERA_LENS
+    frame_view(film, world, motion, aspect=panel_aspect, chair=False)
     return {"ghosts": ghosts, "past_path": past_path, "forecast_path": future_path, "markers": markers,
-            "preview": preview}
+            "preview": preview, "filmstrip_camera": film}
 
 
 def run_demo(bpy, api, out: Path, seed: int = 0, render_frames=(10, 30, 60), resolution=(640, 360),
-             panel_resolution=(384, 216)) -> dict:
+             panel_resolution=(320, 320)) -> dict:
     """Build the demo, forecast with the shipped weights through `api` (the add-on's API), render the
     frames `render_frames` after the last observed one and the filmstrip, and save into `out`;
     returns the report (timings, checks of the forecast and of the pictures, files). The scene is
@@ -294,7 +301,7 @@ def run_demo(bpy, api, out: Path, seed: int = 0, render_frames=(10, 30, 60), res
     feet = heads[:, [SMPLX22.index(n) for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]]
     checks = check_forecast(world, heads[:, 0], feet)
 
-    staged = stage_pictures(bpy, world, made, result, frame)
+    staged = stage_pictures(bpy, world, made, result, frame, panel_resolution[0] / panel_resolution[1])
     scene = bpy.context.scene
     configure_workbench(scene, resolution)
     shown = {}
