@@ -121,13 +121,17 @@ def time_large_scene(bpy, api, built: dict, runs: int = 5) -> dict:
     before = _memory("VmRSS")
     _reset_peak()
 
-    def sample_seconds():
+    def sample_seconds(earlier: int = 0):
         t0 = time.perf_counter()
-        result = api.forecast(bpy.context, rig, frame=frame)
+        result = api.forecast(bpy.context, rig, frame=frame - earlier)
         return result.timings["sample_scene"], time.perf_counter() - t0, result
 
     first, first_total, result = sample_seconds()
-    warm = [sample_seconds()[:2] for _ in range(runs)]
+    # Frames one apart in turn: the character moved, so each warm forecast samples (the same frame
+    # again would reuse the last sample: `reused_sample_s`).
+    warm = [sample_seconds(1 - k % 2)[:2] for k in range(runs)]
+    reused, _, again = sample_seconds(1 - (runs - 1) % 2)
+    assert again.scene_reused, "the scene sample of an unchanged scene was not reused"
     mesh = built["edited"]
     mesh.vertices[0].co.z += 0.001
     mesh.update()
@@ -138,6 +142,7 @@ def time_large_scene(bpy, api, built: dict, runs: int = 5) -> dict:
     return {"triangles": triangles, "first_sample_s": first, "first_forecast_s": first_total,
             "warm_sample_s": statistics.median(w[0] for w in warm),
             "warm_forecast_s": statistics.median(w[1] for w in warm), "after_edit_sample_s": edited,
-            "blender_evaluation_s": evaluation, "blender_evaluation_after_edit_s": evaluation_after_edit,
+            "reused_sample_s": reused, "blender_evaluation_s": evaluation,
+            "blender_evaluation_after_edit_s": evaluation_after_edit,
             "memory_increase_mb": max(0, peak - before) / 2 ** 20, "points": len(result.scene_points),
             "contacts_found": result.contacts_found}

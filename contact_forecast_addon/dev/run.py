@@ -49,9 +49,10 @@ def bench_command(opts) -> int:
     bpy.ops.wm.save_as_mainfile(filepath=blend)
     cold = _cold_forecast(opts, blend, built["rig"].name, built["frame"])
     warm = whole_path_bench.time_forecasts(bpy, api, built["rig"], built["frame"], runs=opts.runs)
+    live = whole_path_bench.time_live_updates(bpy, api, built["rig"], built["frame"], runs=opts.runs)
     keying = whole_path_bench.time_keying(bpy, api, built["rig"])
     large = {kind: _large_scene(opts, kind) for kind in large_scene_bench.SCENES}
-    report = {"triangles": built["triangles"], "warm_median_s": warm, "cold_s": cold, "keying": keying,
+    report = {"triangles": built["triangles"], "warm_median_s": warm, "cold_s": cold, "live": live, "keying": keying,
               "large_scenes": large, "blender": bpy.app.version_string, "threads": opts.threads}
     with open(os.path.join(opts.out, "bench.json"), "w") as fh:
         json.dump(report, fh, indent=1)
@@ -62,14 +63,18 @@ def bench_command(opts) -> int:
         print(f"  {step:<16} {seconds * 1000:8.1f} ms")
     print(f"cold forecast (fresh process: torch import, weights, forecast): {cold['total_s'] * 1000:.0f} ms "
           f"(forecast call {cold['forecast_s'] * 1000:.0f} ms)")
+    print(f"live update (one key changed, scene unchanged): {live['live_update_s'] * 1000:.0f} ms median of "
+          f"{live['runs']} (scene sample reused in {live['scene_reused']})")
     print(f"keying {keying['keys']} keys: bulk {keying['bulk_s'] * 1000:.1f} ms, per-key keyframe_insert "
           f"{keying['per_key_keyframe_insert_s'] * 1000:.1f} ms ({keying['speedup']:.0f}x)")
     here = report['warm_median_s']['sample_scene'] * 1000
     print(f"scene sampling, each large scene in its own process ({here:.0f} ms in the scene above):")
-    print(f"  {'scene':<11} {'triangles':>11} {'first':>8} {'warm':>8} {'edited':>8} {'forecast':>9} {'memory':>9}")
+    print(f"  {'scene':<11} {'triangles':>11} {'first':>8} {'warm':>8} {'edited':>8} {'reused':>8} "
+          f"{'forecast':>9} {'memory':>9}")
     for kind, r in large.items():
         print(f"  {kind:<11} {r['triangles']:>11,} {r['first_sample_s'] * 1000:>6.0f}ms "
               f"{r['warm_sample_s'] * 1000:>6.0f}ms {r['after_edit_sample_s'] * 1000:>6.0f}ms "
+              f"{r['reused_sample_s'] * 1000:>6.0f}ms "
               f"{r['warm_forecast_s'] * 1000:>7.0f}ms "
               f"{r['memory_increase_mb']:>6.0f} MB")
     return 0

@@ -107,10 +107,10 @@ def time_forecasts(bpy, api, rig, frame: int, runs: int = 7) -> dict:
     api.forecast(bpy.context, rig, frame=frame, settings=settings)          # warm-up: loads the model
     samples = {k: [] for k in STEPS}
     for cleanup in (True, False):
-        for _ in range(runs):
+        for k in range(runs):
             settings.contact_cleanup = cleanup
-            t0 = time.perf_counter()
-            result = api.forecast(bpy.context, rig, frame=frame, settings=settings)
+            t0 = time.perf_counter()       # frames one apart in turn: each forecast samples the scene
+            result = api.forecast(bpy.context, rig, frame=frame - k % 2, settings=settings)
             wall = time.perf_counter() - t0
             if not cleanup:
                 samples.setdefault("retarget_without_cleanup", []).append(result.timings.get("retarget", 0.0))
@@ -123,6 +123,38 @@ def time_forecasts(bpy, api, rig, frame: int, runs: int = 7) -> dict:
     med["contact_cleanup"] = max(0.0, med.get("retarget", 0.0) - med.pop("retarget_without_cleanup", 0.0))
     api.clear(bpy.context, rig)
     return med
+
+
+def time_live_updates(bpy, api, rig, frame: int, runs: int = 7) -> dict:
+    """Live (ui/live.py) on the rig: one key before the frame changed, then the timer's step that
+    forecasts again, timed from the start of the step to the keys written (median of `runs`)."""
+    live = installed_module(api, "ui.live")
+    keying = installed_module(api, "blender_data.keying")
+    scene = bpy.context.scene
+    scene.frame_set(frame)
+    live.start_live(bpy.context, rig)
+    try:
+        now = 0.0
+        while live.live_update(bpy.context, now=now) != "forecast":
+            now += 1.0
+        bag = keying.existing_channelbag(rig, rig.animation_data.action)
+        path, index = next((fc.data_path, fc.array_index) for fc in bag.fcurves
+                           if "rotation" in fc.data_path and len(fc.keyframe_points) > 2)
+        seconds, reused = [], 0
+        for k in range(runs):
+            curve = keying.existing_channelbag(rig, rig.animation_data.action).fcurves.find(path, index=index)
+            key = min(curve.keyframe_points, key=lambda kp: abs(kp.co.x - (frame - 10)))
+            key.co.y += 0.02 if k % 2 == 0 else -0.02
+            curve.update()
+            assert live.live_update(bpy.context, now=now + 10 * k) == "waiting"
+            t0 = time.perf_counter()
+            assert live.live_update(bpy.context, now=now + 10 * k + 5) == "forecast"
+            seconds.append(time.perf_counter() - t0)
+            reused += live.last_forecast().scene_reused
+    finally:
+        live.stop_live()
+    api.clear(bpy.context, rig)
+    return {"live_update_s": statistics.median(seconds), "runs": runs, "scene_reused": reused}
 
 
 def time_keying(bpy, api, rig, frames: int = 60) -> dict:

@@ -38,6 +38,7 @@ class Watch:
     made_from: tuple | None = None    # (frame, stamp) the shown forecast was made from; None: none yet
     seen: tuple | None = None   # (frame, stamp) at the last look
     changed: float = 0.0        # when `seen` last changed (time.monotonic)
+    result: object = None       # the ForecastResult of Live's last forecast
 
 
 _WATCH: list[Watch] = []        # the one rig Live follows (empty: Live is off)
@@ -46,6 +47,11 @@ _WATCH: list[Watch] = []        # the one rig Live follows (empty: Live is off)
 def watching() -> str:
     """The name of the rig Live follows ("" when Live is off)."""
     return _WATCH[0].rig if _WATCH else ""
+
+
+def last_forecast():
+    """The ForecastResult of Live's last forecast (None when it made none)."""
+    return _WATCH[0].result if _WATCH else None
 
 
 def start_live(context, obj) -> None:
@@ -101,6 +107,7 @@ def live_update(context, now: float | None = None) -> str:
         watch.made_from = seen          # tried: wait for the next change
         return "failed"
     record_result(context, result)
+    watch.result = result
     rec = ownership.record_of(obj)
     watch.frame, watch.end = result.frame, rec.end
     watch.made_from = watch.seen = (result.frame, past_stamp(obj, result.frame))

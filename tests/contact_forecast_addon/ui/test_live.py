@@ -197,3 +197,11 @@ def test_a_file_saved_with_live_on_opens_with_live_off(blender, walk, live, tmp_
     bpy.ops.wm.open_mainfile(filepath=str(path))
     assert not bpy.context.window_manager.contact_forecast_live
     assert live.watching() == ""
+
+
+def test_the_bench_times_live_updates_that_reuse_the_scene_sample(blender, walk):
+    from contact_forecast_addon.dev import whole_path_bench
+
+    timed = whole_path_bench.time_live_updates(blender.bpy, blender.api, walk, 60, runs=2)
+    assert timed["runs"] == 2 and timed["scene_reused"] == 2 and timed["live_update_s"] > 0
+    assert not blender.api.has_forecast(walk)
