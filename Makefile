@@ -136,18 +136,21 @@ $(FITTED)/index.json: model/data/splits/cmu.json | $(STAMP)
 # The paper's tables and the acceptance criteria for the shipped weights on the synthetic test split
 # (windows every 30 frames), beside it the previous world's ($(DATA_BEFORE), where that folder is there)
 # and, where the CMU clips are at $(CMU), on the real validation and test splits (every 10 frames);
-# then the world statistics, real against synthetic. Writes results/ (Markdown, JSON, PNG).
+# then the world statistics, real against synthetic, and how Extend's error grows over 6 s (3 blocks,
+# model/extend_eval.py) on the synthetic and real test clips of 7 s and more. Writes results/
+# (Markdown, JSON, PNG).
 DATA_BEFORE ?= data/synthetic_v1
 evaluate: $(STAMP)
 	@test -f $(DATA)/index.json || $(PY) -m model.data.synthetic --out $(DATA) --sequences 300 --seed 0
 	@if [ -f $(CMU)/INDEX.md ]; then \
 	  $(MAKE) --no-print-directory real-data || exit 1; \
-	  real="--data $(REAL):val,test:10"; stats="--data $(REAL) --data $(REAL):walk"; \
+	  real="--data $(REAL):val,test:10"; stats="--data $(REAL) --data $(REAL):walk"; long="--data $(REAL):test"; \
 	else echo "no CMU clips at $(CMU) (CMU=...): the synthetic set only"; fi; \
 	if [ -f $(DATA_BEFORE)/index.json ]; then before="--data $(DATA_BEFORE):test:30"; fi; \
 	$(PY) -m model.evaluate --data $(DATA):test:30 $$before $$real --weights model/weights --out results \
 	  --no-progress && \
-	$(PY) -m model.world_stats $$stats --data $(DATA) --split train --out results
+	$(PY) -m model.world_stats $$stats --data $(DATA) --split train --out results && \
+	$(PY) -m model.extend_eval --data $(DATA):test $$long --seconds 6 --stride 60 --weights model/weights --out results
 
 clean:
 	rm -rf build dist .pytest_cache

@@ -64,6 +64,10 @@ class ForecastResult:
         return int(np.sum(self.contact_points[..., 3] > 0.5))
 
 
+KEPT_POINTS = 256      # scene points an extended forecast keeps per block for its preview
+MIN_MAP = 0.01         # ... those whose contact value reaches this somewhere in the block
+
+
 def _frames_to_key(settings: ForecastSettings, available: int) -> int:
     """How many frames to key; refuses settings out of their range first (settings.py)."""
     problem = settings_problem(settings)
@@ -101,9 +105,10 @@ def forecast_steps(context, armature, frame: int | None = None, settings: Foreca
     yield 0.0, "Loading the model"
     forecaster = load_forecaster(context, settings)
     from ..model.contact import contact_threshold  # the model is imported on first use
+    from ..model.extend import extend_steps
     meta = forecaster.meta
-    prep = prepare_shot(context, armature, frame, settings.joint_map, _frames_to_key(settings, meta.future),
-                        meta.fps)
+    total = round(settings.extend_to * meta.fps) if settings.extend else meta.future
+    prep = prepare_shot(context, armature, frame, settings.joint_map, _frames_to_key(settings, total), meta.fps)
     obj = prep.obj
     preview_joint = preview_joint_index(settings)
     include = collection_named(settings.include_collection, "include")
@@ -117,21 +122,32 @@ def forecast_steps(context, armature, frame: int | None = None, settings: Foreca
         window = read_shot_past(context, prep, meta.past, meta.fps)
         yield 0.25, "Sampling the scene"
         mpu = window.metres_per_unit
-        root = window.joints[-1, 0] / mpu
-        sample = scene_points.sample_scene(context, obj, root, meta.radius / mpu, meta.num_points,
-                                           seed=settings.seed, include_collection=include,
-                                           exclude_collection=exclude)
-        scene_points.require_scene(sample, obj, context.scene)
-        prep.warnings.extend(scene_points.sample_warnings(sample))
-        prep.timings["sample_scene"] = sample.seconds
-        yield 0.4, "Running the networks"
-        distance = settings.contact_distance or meta.contact_distance
-        forecaster.eps = contact_threshold(distance, meta.sigma)
+        samples = []
+
+        def points_near(roots_m):
+            """Scene points (metres) around each root (metres): the sampling of each block."""
+            sample = scene_points.sample_scene(context, obj, roots_m[0] / mpu, meta.radius / mpu, meta.num_points,
+                                               seed=settings.seed, include_collection=include,
+                                               exclude_collection=exclude)
+            if not samples:
+                scene_points.require_scene(sample, obj, context.scene)
+                prep.warnings.extend(scene_points.sample_warnings(sample))
+            samples.append(sample)
+            return sample.points[None].astype(np.float64) * mpu
+
+        forecaster.eps = contact_threshold(settings.contact_distance or meta.contact_distance, meta.sigma)
+        steps = extend_steps(forecaster, window.joints[None], points_near, total)
         try:
-            out = forecaster.forecast(window.joints, sample.points.astype(np.float64) * mpu)
+            while True:
+                done, blocks = next(steps)
+                yield 0.4 + 0.4 * done / blocks, f"Forecasting block {done + 1} of {blocks}"
+        except StopIteration as finished:
+            out = finished.value
         except ValueError as e:
             raise ForecastError(f"The forecast failed on armature {obj.name!r}: {e}") from None
+        prep.timings["sample_scene"] = sum(sample.seconds for sample in samples)
         prep.timings.update(out.timings)
+        prep.timings["blocks"] = list(out.seconds)
         prep.warnings.extend(out.warnings)
         yield 0.8, "Keying the forecast"
     except BaseException:               # an error, or the steps closed (cancelled): the file as it was
@@ -139,16 +155,36 @@ def forecast_steps(context, armature, frame: int | None = None, settings: Foreca
             ownership.show_forecast(obj, rec)
         user_keys.take_back(saved)
         raise
-    result = ForecastResult(**key_forecast(context, prep, window, out.joints / mpu, out.contact_points, meta.fps,
-                                           settings, rec, ground_points=sample.points))
-    result.contact_maps = out.contact_maps
-    result.scene_points = sample.points
-    result.network_joints = out.joints / mpu
-    result.scene_reused = sample.reused
+    joints = out.joints[0] / mpu
+    points, maps = joined_blocks(out.blocks, [s.points for s in samples], meta.future, total)
+    result = ForecastResult(**key_forecast(context, prep, window, joints, out.contact_points[0], meta.fps,
+                                           settings, rec, ground_points=np.concatenate([s.points for s in samples])))
+    result.contact_maps, result.scene_points, result.network_joints = maps, points, joints
+    result.scene_reused = samples[0].reused
     show_contacts(context, prep, result, settings, meta.fps, mpu, preview_joint)
     _show_paths(context, prep, result, settings)
     result.timings["total"] = time.perf_counter() - t_start
     return result
+
+
+def joined_blocks(blocks: list, points: list, future: int, total: int) -> tuple[np.ndarray, np.ndarray]:
+    """The scene points [N, 3] and contact maps [F, J, N] of an extended forecast's blocks: one block's
+    as they are; of several, each block's points touched most (at most KEPT_POINTS above MIN_MAP) with
+    their maps over that block's frames, zero elsewhere."""
+    if len(blocks) == 1:
+        return points[0], blocks[0][1][0, :total]
+    kept = []
+    for (_, maps), pts in zip(blocks, points):
+        peak = maps[0].max(axis=(0, 1))
+        order = np.argsort(-peak)[:KEPT_POINTS]
+        kept.append(order[peak[order] >= MIN_MAP])
+    out = np.zeros((total, blocks[0][1].shape[2], sum(len(k) for k in kept)), np.float32)
+    at = 0
+    for b, ((_, maps), keep) in enumerate(zip(blocks, kept)):
+        frames = slice(b * future, min(total, (b + 1) * future))
+        out[frames, :, at:at + len(keep)] = maps[0, :frames.stop - frames.start][:, :, keep]
+        at += len(keep)
+    return np.concatenate([pts[keep] for pts, keep in zip(points, kept)]), out
 
 
 def key_prediction(context, armature, joints, contact_points=None, frame: int | None = None,

@@ -52,6 +52,12 @@ SETTINGS = (
     Setting("frames", int, 0, "Frames to Key",
             "How many of the forecast frames (at the model's 30 fps) to key; 0: all of them",
             minimum=0, maximum=600, flag="--forecast-frames", metavar="N"),
+    Setting("extend", bool, False, "Extend",
+            "Forecast further than the networks' two seconds, to Extend To: each block's forecast is the next "
+            "block's past, the seams joined", panel=False, flag="--extend"),
+    Setting("extend_to", float, 6.0, "Extend To",
+            "How far Extend forecasts (seconds after the current frame)", minimum=2.0, maximum=20.0,
+            flag="--extend-to", metavar="SECONDS"),
     Setting("contact_cleanup", bool, True, "Contact Cleanup",
             "Pin feet and hands in contact to their contact points (two-bone IK), as the feet and hands "
             "modes say, and raise feet that would sink below the scene", flag="--contact-cleanup"),

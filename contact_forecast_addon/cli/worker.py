@@ -66,7 +66,8 @@ def _process(job: dict, result: dict) -> None:
     t = lap("forecast", t)
     result.update(armature=forecast.armature, frame=forecast.frame, frames_keyed=len(forecast.frames),
                   contacts_found=forecast.contacts_found, warnings=list(forecast.warnings),
-                  forecast_steps={k: round(float(v), 4) for k, v in forecast.timings.items()})
+                  forecast_steps={k: [round(float(x), 4) for x in v] if isinstance(v, list) else round(float(v), 4)
+                                  for k, v in forecast.timings.items()})
     targets = _render_targets(job, forecast)
     if not job["overwrite"]:            # checked again here: the batch's own check ran before the forecast
         paths = [(job["output_name"], job["output"])] + [(shown, path) for shown, path, _ in targets]

@@ -49,11 +49,13 @@ def bench_command(opts) -> int:
     bpy.ops.wm.save_as_mainfile(filepath=blend)
     cold = _cold_forecast(opts, blend, built["rig"].name, built["frame"])
     warm = whole_path_bench.time_forecasts(bpy, api, built["rig"], built["frame"], runs=opts.runs)
+    extend = whole_path_bench.time_extend(bpy, api, built["rig"], built["frame"])
     live = whole_path_bench.time_live_updates(bpy, api, built["rig"], built["frame"], runs=opts.runs)
     keying = whole_path_bench.time_keying(bpy, api, built["rig"])
     large = {kind: _large_scene(opts, kind) for kind in large_scene_bench.SCENES}
-    report = {"triangles": built["triangles"], "warm_median_s": warm, "cold_s": cold, "live": live, "keying": keying,
-              "large_scenes": large, "blender": bpy.app.version_string, "threads": opts.threads}
+    report = {"triangles": built["triangles"], "warm_median_s": warm, "cold_s": cold, "extend": extend,
+              "live": live, "keying": keying, "large_scenes": large, "blender": bpy.app.version_string,
+              "threads": opts.threads}
     with open(os.path.join(opts.out, "bench.json"), "w") as fh:
         json.dump(report, fh, indent=1)
     print(f"scene: {built['triangles']:,} evaluated triangles; Blender {bpy.app.version_string}; "
@@ -63,6 +65,9 @@ def bench_command(opts) -> int:
         print(f"  {step:<16} {seconds * 1000:8.1f} ms")
     print(f"cold forecast (fresh process: torch import, weights, forecast): {cold['total_s'] * 1000:.0f} ms "
           f"(forecast call {cold['forecast_s'] * 1000:.0f} ms)")
+    print(f"extend to {extend['seconds']:g} s: {extend['extend_s'] * 1000:.0f} ms against "
+          f"{extend['forecast_s'] * 1000:.0f} ms for one forecast ({extend['ratio']:.2f}x; blocks "
+          + " / ".join(f"{s * 1000:.0f}" for s in extend["blocks_s"]) + " ms)")
     print(f"live update (one key changed, scene unchanged): {live['live_update_s'] * 1000:.0f} ms median of "
           f"{live['runs']} (scene sample reused in {live['scene_reused']})")
     print(f"keying {keying['keys']} keys: bulk {keying['bulk_s'] * 1000:.1f} ms, per-key keyframe_insert "

@@ -125,6 +125,22 @@ def time_forecasts(bpy, api, rig, frame: int, runs: int = 7) -> dict:
     return med
 
 
+def time_extend(bpy, api, rig, frame: int, seconds: float = 6.0, runs: int = 3) -> dict:
+    """Extend to `seconds` against one forecast, both warm, frames one apart in turn (median of `runs`)."""
+    one, extended, blocks = [], [], []
+    for k in range(runs):
+        for settings, into in ((api.ForecastSettings(), one),
+                               (api.ForecastSettings(extend=True, extend_to=seconds), extended)):
+            t0 = time.perf_counter()
+            result = api.forecast(bpy.context, rig, frame=frame - k % 2, settings=settings)
+            into.append(time.perf_counter() - t0)
+        blocks.append(result.timings["blocks"])
+    api.clear(bpy.context, rig)
+    median = statistics.median(extended)
+    return {"seconds": seconds, "extend_s": median, "forecast_s": statistics.median(one),
+            "ratio": median / statistics.median(one), "blocks_s": blocks[len(blocks) // 2]}
+
+
 def time_live_updates(bpy, api, rig, frame: int, runs: int = 7) -> dict:
     """Live (ui/live.py) on the rig: one key before the frame changed, then the timer's step that
     forecasts again, timed from the start of the step to the keys written (median of `runs`)."""

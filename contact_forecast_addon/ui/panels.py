@@ -62,6 +62,9 @@ class VIEW3D_PT_contact_forecast(bpy.types.Panel):
         row.operator("contact_forecast.forecast")
         row.operator("contact_forecast.clear")
         row = layout.row(align=True)
+        row.operator("contact_forecast.forecast", text="Extend").extend = True
+        row.prop(panel, "extend_to")
+        row = layout.row(align=True)
         row.prop(context.window_manager, "contact_forecast_live", toggle=True, icon='REC')
         row.prop(panel, "live_delay")
         row = layout.row(align=True)

@@ -89,7 +89,11 @@ def format_timings(timings: dict) -> str:
     names = (("read_past", "read"), ("sample_scene", "scene"), ("contact_net", "contacts"),
              ("motion_net", "motion"), ("retarget", "solve"), ("keying", "keys"),
              ("contact_empties", "empties"), ("preview", "preview"), ("total", "total"))
-    return " · ".join(f"{label} {timings[k] * 1000:.0f} ms" for k, label in names if k in timings)
+    text = " · ".join(f"{label} {timings[k] * 1000:.0f} ms" for k, label in names if k in timings)
+    blocks = timings.get("blocks", ())
+    if len(blocks) > 1:
+        text += f" · {len(blocks)} blocks " + " / ".join(f"{s * 1000:.0f}" for s in blocks) + " ms"
+    return text
 
 
 def record_result(context, result) -> None:

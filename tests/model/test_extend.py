@@ -6,7 +6,8 @@ import torch
 from model.checkpoint import CheckpointMeta
 from model.contact_net import ContactNet, ContactNetConfig
 from model.data.sequence_io import MotionSequence
-from model.extend import blocks_for, extend_forecast, extend_steps, growth, seam_blend
+from model.extend import blocks_for, extend_forecast, extend_steps, seam_blend
+from model.extend_eval import growth
 from model.forecaster import Forecaster
 from model.motion_net import MotionNet, MotionNetConfig
 
