@@ -105,7 +105,7 @@ def forecast_steps(context, armature, frame: int | None = None, settings: Foreca
     yield 0.0, "Loading the model"
     forecaster = load_forecaster(context, settings)
     from ..model.contact import contact_threshold  # the model is imported on first use
-    from ..model.extend import extend_steps
+    from ..model.extend import blocks_for, extend_steps
     meta = forecaster.meta
     total = round(settings.extend_to * meta.fps) if settings.extend else meta.future
     prep = prepare_shot(context, armature, frame, settings.joint_map, _frames_to_key(settings, total), meta.fps)
@@ -120,7 +120,8 @@ def forecast_steps(context, armature, frame: int | None = None, settings: Foreca
         prep.warnings.append(user_keys.kept_message(obj, kept))
     try:
         window = read_shot_past(context, prep, meta.past, meta.fps)
-        yield 0.25, "Sampling the scene"
+        blocks = blocks_for(total, meta.future)
+        yield 0.25, "Sampling the scene, running the networks" if blocks == 1 else f"Forecasting block 1 of {blocks}"
         mpu = window.metres_per_unit
         samples = []
 

@@ -133,10 +133,12 @@ def test_the_scene_sample_is_reused_until_the_geometry_changes(blender, walk):
     assert abs(np.median(moved.scene_points[:, 2]) - np.median(edited.scene_points[:, 2]) - 0.1) < 0.02
 
 
-@pytest.mark.parametrize("shown", [False, True], ids=["first forecast", "replacing one, with a key set on it"])
-def test_a_cancelled_forecast_leaves_the_file_as_it_was(blender, walk, shown):
+@pytest.mark.parametrize("shown, extend", [(False, False), (True, False), (False, True)],
+                         ids=["first forecast", "replacing one, with a key set on it", "extended"])
+def test_a_cancelled_forecast_leaves_the_file_as_it_was(blender, walk, shown, extend):
     bpy, api = blender.bpy, blender.api
     ctx = bpy.context
+    settings = api.ForecastSettings(extend=extend, extend_to=4.0)
     if shown:
         api.forecast(ctx, walk, frame=50)
         walk.pose.bones[bs.SMPLX_NAMES["left_knee"]].rotation_quaternion = (0.9, 0.3, 0.0, 0.0)
@@ -152,15 +154,16 @@ def test_a_cancelled_forecast_leaves_the_file_as_it_was(blender, walk, shown):
             return len(calls) <= len(steps)
 
         try:
-            api.forecast(ctx, walk, progress=stop_at)
+            api.forecast(ctx, walk, settings=settings, progress=stop_at)
         except api.ForecastCancelled as e:
             assert "nothing was changed" in str(e)
             assert file_state(bpy) == before, f"cancelled at {calls[-1]!r}"
             steps.append(calls[-1])
             continue
         break
-    assert steps == ["Loading the model", "Reading the past", "Sampling the scene", "Running the networks",
-                     "Keying the forecast"]
+    middle = (["Forecasting block 1 of 2", "Forecasting block 2 of 2"] if extend
+              else ["Sampling the scene, running the networks"])
+    assert steps == ["Loading the model", "Reading the past", *middle, "Keying the forecast"]
     assert walk["contact_forecast"]["frame"] == 60                # not cancelled: keyed
 
 
