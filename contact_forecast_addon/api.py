@@ -32,7 +32,7 @@ from .write.contacts import preview_joint_index, show_contacts
 from .write.keys import key_forecast
 from .write.motion_paths import path_bones, restore_motion_paths, show_motion_paths
 
-__all__ = ["ForecastSettings", "ForecastResult", "ForecastError", "ForecastCancelled", "forecast",
+__all__ = ["ForecastSettings", "ForecastResult", "ForecastError", "ForecastCancelled", "forecast", "forecast_running",
            "forecast_steps", "key_prediction",
            "clear", "clear_orphaned", "has_orphaned", "apply", "sharing_the_action", "has_forecast",
            "resolve_joint_map", "describe_joint_map", "load_forecaster", "checkpoint_info", "AUTO"]
@@ -99,7 +99,23 @@ def forecast_steps(context, armature, frame: int | None = None, settings: Foreca
     """The forecast as a generator of (fraction done, what comes next), returning the ForecastResult:
     a modal operator runs one step per timer event and may close it between steps (Esc). Every step
     before the keying changes nothing in the file, or undoes it when closed; the keying and what
-    follows run without a pause."""
+    follows run without a pause. `forecast_running()` is true while one is under way."""
+    _RUNNING[0] += 1
+    try:
+        return (yield from _steps(context, armature, frame, settings))
+    finally:
+        _RUNNING[0] -= 1
+
+
+def forecast_running() -> bool:
+    """Whether a forecast is under way (a modal Forecast between its steps): Live waits for it."""
+    return _RUNNING[0] > 0
+
+
+_RUNNING = [0]
+
+
+def _steps(context, armature, frame, settings):
     settings = settings or ForecastSettings()
     t_start = time.perf_counter()
     yield 0.0, "Loading the model"

@@ -79,8 +79,9 @@ def _playing(context) -> bool:
 
 
 def live_update(context, now: float | None = None) -> str:
-    """One look (the timer's step). Returns what it did: "off", "playing", "unchanged", "waiting",
-    "forecast" or "failed" (the error is on the panel; Live waits for the next change)."""
+    """One look (the timer's step). Returns what it did: "off", "playing", "busy" (a forecast is under
+    way), "unchanged", "waiting", "forecast" or "failed" (the error is on the panel; Live waits for the
+    next change)."""
     if not _WATCH:
         return "off"
     watch = _WATCH[0]
@@ -90,6 +91,8 @@ def live_update(context, now: float | None = None) -> str:
         return "off"
     if _playing(context):
         return "playing"
+    if api.forecast_running():
+        return "busy"                   # the Forecast button's steps are under way
     now = time.monotonic() if now is None else now
     current = context.scene.frame_current
     frame = watch.frame if watch.made_from is not None and watch.frame <= current <= watch.end else current

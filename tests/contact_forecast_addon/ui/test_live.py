@@ -77,6 +77,11 @@ def test_a_key_changed_before_the_frame_is_forecast_again_and_the_forecast_follo
     assert any(fc.data_path.endswith('"].location') and fc.evaluate(59) != 0.0 for fc in bs.all_fcurves(bpy, user))
     ctx.scene.frame_set(60)
     assert live.live_update(ctx, now=103.0) == "unchanged"        # its own forecast is no change
+    steps = blender.api.forecast_steps(ctx, walk)                 # the Forecast button between its steps
+    next(steps)
+    assert live.live_update(ctx, now=104.0) == "busy"
+    steps.close()
+    assert live.live_update(ctx, now=105.0) == "unchanged"
 
 
 def test_nothing_is_forecast_again_while_nothing_changes_or_the_frame_stays_in_the_forecast(blender, walk, live):
