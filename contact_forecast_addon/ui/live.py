@@ -34,7 +34,7 @@ LOOK_EVERY = 0.1
 class Watch:
     rig: str                    # the armature object's name
     frame: int = 0              # the shown forecast's last observed frame
-    end: int = 0                # its last keyed frame
+    end: int = 0                # its last keyed frame (0: Live has seen no forecast on the rig yet)
     made_from: tuple | None = None    # (frame, stamp) the shown forecast was made from; None: none yet
     seen: tuple | None = None   # (frame, stamp) at the last look
     changed: float = 0.0        # when `seen` last changed (time.monotonic)
@@ -86,7 +86,7 @@ def live_update(context, now: float | None = None) -> str:
         return "off"
     watch = _WATCH[0]
     obj = bpy.data.objects.get(watch.rig)
-    if obj is None or obj.type != 'ARMATURE' or (watch.made_from is not None and ownership.record_of(obj) is None):
+    if obj is None or obj.type != 'ARMATURE' or (watch.end and ownership.record_of(obj) is None):
         _turn_off(context)              # the rig went, or its forecast was cleared or applied
         return "off"
     if _playing(context):
@@ -95,7 +95,7 @@ def live_update(context, now: float | None = None) -> str:
         return "busy"                   # the Forecast button's steps are under way
     now = time.monotonic() if now is None else now
     current = context.scene.frame_current
-    frame = watch.frame if watch.made_from is not None and watch.frame <= current <= watch.end else current
+    frame = watch.frame if watch.end and watch.frame <= current <= watch.end else current
     seen = (frame, past_stamp(obj, frame))
     if seen != watch.seen:
         watch.seen, watch.changed = seen, now

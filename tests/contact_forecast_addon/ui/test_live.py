@@ -213,3 +213,17 @@ def test_the_bench_times_live_updates_that_reuse_the_scene_sample(blender, walk)
     timed = whole_path_bench.time_live_updates(blender.bpy, blender.api, walk, 60, runs=2)
     assert timed["runs"] == 2 and timed["scene_reused"] == 2 and timed["live_update_s"] > 0
     assert not blender.api.has_forecast(walk)
+
+
+def test_a_failed_live_forecast_waits_for_the_next_change(blender, walk, live):
+    bpy = blender.bpy
+    ctx = bpy.context
+    ctx.scene.frame_set(1)                                        # no past: a ForecastError
+    live.start_live(ctx, walk)
+    live.live_update(ctx, now=0.0)
+    assert live.live_update(ctx, now=1.0) == "failed"
+    assert ctx.scene.contact_forecast.last_failed and "start of the scene" in ctx.scene.contact_forecast.last_summary
+    assert live.live_update(ctx, now=2.0) == "unchanged" and live.watching() == walk.name
+    ctx.scene.frame_set(60)
+    live.live_update(ctx, now=3.0)
+    assert live.live_update(ctx, now=4.0) == "forecast"
