@@ -154,7 +154,12 @@ def toggle_live(wm, context) -> None:
 
 @bpy.app.handlers.persistent
 def _stop_on_load(*_args) -> None:
-    stop_live()                         # the window manager of the file opened has Live off
+    """A file opened has Live off: its window manager's (never saved), and the one kept when files are
+    opened without their UI."""
+    stop_live()
+    for wm in bpy.data.window_managers:
+        if wm.contact_forecast_live:
+            wm.contact_forecast_live = False
 
 
 def register_live() -> None:

@@ -202,9 +202,11 @@ def test_a_file_saved_with_live_on_opens_with_live_off(blender, walk, live, tmp_
     assert live.watching() == walk.name
     path = tmp_path / "live.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
-    bpy.ops.wm.open_mainfile(filepath=str(path))
-    assert not bpy.context.window_manager.contact_forecast_live
-    assert live.watching() == ""
+    for load_ui in (True, False):                                 # the file's window manager, or the one kept
+        bpy.context.window_manager.contact_forecast_live = True
+        bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=load_ui)
+        assert not bpy.context.window_manager.contact_forecast_live
+        assert live.watching() == ""
 
 
 def test_the_bench_times_live_updates_that_reuse_the_scene_sample(blender, walk):
