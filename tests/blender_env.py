@@ -49,13 +49,25 @@ class RecordingLayout:
     def prop(self, data, name, **_):
         self.lines.append(f"prop {name}")
 
-    def operator(self, idname, **_):
+    def operator(self, idname, text="", **_):
         self.lines.append(idname)
+        return _OperatorProperties(self.lines, f"{idname}{f' ({text})' if text else ''}")
 
     def box(self, **_):
         return RecordingLayout(self.lines)
 
     row = column = box
+
+
+class _OperatorProperties:
+    """What layout.operator() returns: each property set on it is recorded as "idname (text).name=value"."""
+
+    def __init__(self, lines, label):
+        object.__setattr__(self, "_lines", lines)
+        object.__setattr__(self, "_label", label)
+
+    def __setattr__(self, name, value):
+        self._lines.append(f"{self._label}.{name}={value!r}")
 
 
 class BlenderError(RuntimeError):

@@ -27,7 +27,9 @@ def test_the_panel_shows_settings_checkpoint_values_buttons_and_the_last_status(
     lines = panel.layout.lines
     for expected in ("prop armature", "prop joint_map", "prop contact_distance", "prop frames",
                      "Past 30 · future 60 frames at 30 fps", "σ 0.2 m · radius 2.5 m · 256 points",
-                     "contact_forecast.forecast", "contact_forecast.clear", "contact_forecast.apply"):
+                     "contact_forecast.forecast", "contact_forecast.clear", "contact_forecast.apply",
+                     "contact_forecast.forecast (Extend).extend=True", "prop extend_to",
+                     "prop contact_forecast_live", "prop live_delay"):
         assert expected in lines
     assert any(line.startswith("Hero: frames 61-120 keyed") for line in lines)
     assert any("total" in line for line in lines)
