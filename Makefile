@@ -150,7 +150,7 @@ evaluate: $(STAMP)
 	$(PY) -m model.evaluate --data $(DATA):test:30 $$before $$real --weights model/weights --out results \
 	  --no-progress && \
 	$(PY) -m model.world_stats $$stats --data $(DATA) --split train --out results && \
-	$(PY) -m model.extend_eval --data $(DATA):test $$long --seconds 6 --stride 60 --weights model/weights --out results
+	$(PY) -m model.extend_eval --data $(DATA):test $$long --seconds 6 --stride 90 --weights model/weights --out results
 
 clean:
 	rm -rf build dist .pytest_cache

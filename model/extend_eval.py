@@ -91,6 +91,10 @@ def plot(results: dict, path: Path) -> None:
         for method, d in r["per_frame"].items():
             for ax, key in zip(axes, ("path", "pose")):
                 ax.plot(seconds, d[key], styles[method], color=colour, label=f"{name}: {method}")
+    top = max(max(d["pose"]) for r in results.values() for m, d in r["per_frame"].items() if m != "constant_velocity")
+    axes[1].set_ylim(0, 1.6 * top)             # keeping the last velocity bends the pose off the scale
+    axes[1].set_title("pose (constant velocity leaves the scale)", fontsize=9)
+    axes[0].set_title("root path", fontsize=9)
     for ax, key in zip(axes, ("root path error (mm)", "pose error (mm)")):
         ax.set_xlabel("seconds after the last observed frame")
         ax.set_ylabel(key)
@@ -100,6 +104,11 @@ def plot(results: dict, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def replot(json_path: Path, png_path: Path) -> None:
+    """The figure again from a written extend.json."""
+    plot(json.loads(Path(json_path).read_text()), png_path)
 
 
 def main(argv=None) -> None:
