@@ -80,13 +80,10 @@ batch: $(STAMP)
 # points (its items found once on both cores, runs/lite/motion_windows.pt) and its w/o-contact
 # ablation with the identical recipe, side by side, one thread each; then each one's pose gain chosen on the CMU
 # validation split (model/calibrate.py). Every stage resumes from its last checkpoint, so running
-# `make train` again continues it; runs/lite/wall.txt gets each stage's wall time. Measured here
-# (2 cores): stage 1 3.3 s a step alone (its first 80 steps; 600 + 150 steps, ~45 min with its
-# setup), stage-1 contact points of stage 2's 15,871 windows ~0.17 s each at one thread (now on both
-# cores before the two runs), stage 2 2.1 min an epoch at one thread beside the other (the ablation's
-# 9 epochs: 19 min). A first end-to-end run shared the CPU with other work and is not the figure;
-# the shipped weights are still those of the previous recipe (synthetic world alone;
-# model/weights/MODEL_CARD.md) until this one has run.
+# `make train` again continues it; runs/lite/wall.txt gets each stage's wall time. The shipped weights
+# come from one uninterrupted run here (2 cores): 126 min in all; stage 1 37 min, the peak term 11 min,
+# stage-1 contact points of stage 2's 15,871 windows 56 min on both cores, stage 2 and the ablation side
+# by side 23 min, the pose gains 1 min (model/weights/MODEL_CARD.md).
 DATA ?= data/synthetic
 CMU ?= ../shared/data/cmu
 REAL ?= data/cmu
