@@ -84,13 +84,25 @@ def contact_pins(flags: np.ndarray, points: np.ndarray, ramp: int = 3, split: fl
 def surface_beneath(positions: np.ndarray, points: np.ndarray, radius: float, reach: float) -> np.ndarray:
     """The height of the scene beneath each position [K, 3]: the highest of `points` [N, 3] within
     `radius` horizontally and at most `reach` above it (a table overhead is not the floor); NaN where
-    there is none."""
+    there is none. Positions go in runs of BENEATH_RUN (a path's frames lie together), each against the
+    points inside its own box grown by `radius`, so a long path over a large scene costs what is near it."""
+    out = np.full(len(positions), np.nan)
     if not len(points):
-        return np.full(len(positions), np.nan)
-    d2 = ((positions[:, None, :2] - points[None, :, :2]) ** 2).sum(-1)        # [K, N]
-    ok = (d2 <= radius * radius) & (points[None, :, 2] <= positions[:, 2:3] + reach)
-    height = np.where(ok, points[None, :, 2], -np.inf).max(axis=1)
-    return np.where(np.isfinite(height), height, np.nan)
+        return out
+    for start in range(0, len(positions), BENEATH_RUN):
+        run = positions[start:start + BENEATH_RUN]
+        lo, hi = run[:, :2].min(axis=0) - radius, run[:, :2].max(axis=0) + radius
+        near = points[((points[:, :2] >= lo) & (points[:, :2] <= hi)).all(axis=1)]
+        if not len(near):
+            continue
+        d2 = ((run[:, None, :2] - near[None, :, :2]) ** 2).sum(-1)           # [run, near]
+        ok = (d2 <= radius * radius) & (near[None, :, 2] <= run[:, 2:3] + reach)
+        height = np.where(ok, near[None, :, 2], -np.inf).max(axis=1)
+        out[start:start + len(run)] = np.where(np.isfinite(height), height, np.nan)
+    return out
+
+
+BENEATH_RUN = 32
 
 
 def ground_lift(feet: np.ndarray, points: np.ndarray, radius: float, reach: float) -> np.ndarray:
