@@ -28,7 +28,7 @@ from .read.joint_map import describe_joint_map, resolve_joint_map
 from .read.shot import prepare_shot, read_shot_past
 from .settings import AUTO, ForecastSettings, settings_problem
 from .write.apply import apply_forecast, objects_sharing_action
-from .write.contacts import preview_joint_index, show_contacts
+from .write.contacts import joined_blocks, preview_joint_index, show_contacts
 from .write.keys import key_forecast
 from .write.motion_paths import path_bones, restore_motion_paths, show_motion_paths
 
@@ -62,10 +62,6 @@ class ForecastResult:
     def contacts_found(self) -> int:
         """Forecast frames × joints flagged in contact."""
         return int(np.sum(self.contact_points[..., 3] > 0.5))
-
-
-KEPT_POINTS = 256      # scene points an extended forecast keeps per block for its preview
-MIN_MAP = 0.01         # ... those whose contact value reaches this somewhere in the block
 
 
 def _frames_to_key(settings: ForecastSettings, available: int) -> int:
@@ -182,26 +178,6 @@ def _steps(context, armature, frame, settings):
     _show_paths(context, prep, result, settings)
     result.timings["total"] = time.perf_counter() - t_start
     return result
-
-
-def joined_blocks(blocks: list, points: list, future: int, total: int) -> tuple[np.ndarray, np.ndarray]:
-    """The scene points [N, 3] and contact maps [F, J, N] of an extended forecast's blocks: one block's
-    as they are; of several, each block's points touched most (at most KEPT_POINTS above MIN_MAP) with
-    their maps over that block's frames, zero elsewhere."""
-    if len(blocks) == 1:
-        return points[0], blocks[0][1][0, :total]
-    kept = []
-    for (_, maps), pts in zip(blocks, points):
-        peak = maps[0].max(axis=(0, 1))
-        order = np.argsort(-peak)[:KEPT_POINTS]
-        kept.append(order[peak[order] >= MIN_MAP])
-    out = np.zeros((total, blocks[0][1].shape[2], sum(len(k) for k in kept)), np.float32)
-    at = 0
-    for b, ((_, maps), keep) in enumerate(zip(blocks, kept)):
-        frames = slice(b * future, min(total, (b + 1) * future))
-        out[frames, :, at:at + len(keep)] = maps[0, :frames.stop - frames.start][:, :, keep]
-        at += len(keep)
-    return np.concatenate([pts[keep] for pts, keep in zip(points, kept)]), out
 
 
 def key_prediction(context, armature, joints, contact_points=None, frame: int | None = None,

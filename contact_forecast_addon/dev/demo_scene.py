@@ -321,7 +321,8 @@ def run_demo(bpy, api, out: Path, seed: int = 0, render_frames=(10, 30, 60), res
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     report = {"scene_seed": world.seed, "forecast_frame": frame, "frames_keyed": int(len(frames)),
               "contacts_found": result.contacts_found, "warnings": list(result.warnings),
-              "timings_s": {"build": t1 - t0, "forecast": t2 - t1, **{k: float(v) for k, v in result.timings.items()}},
+              "timings_s": {"build": t1 - t0, "forecast": t2 - t1, **{k: float(v) for k, v in result.timings.items()
+                                                                         if not isinstance(v, list)}},
               "checks": checks, "blend": str(blend), "renders": renders,
               "filmstrip": str(filmstrip)}
     (out / "demo_report.json").write_text(json.dumps(report, indent=1))

@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from ...model.skeleton import SMPLX22
 from ..blender_data import ownership
 from ..errors import ForecastError
 from ..rig.frame_rate import resample_nearest
 from . import empties, preview
+
+KEPT_POINTS = 256      # scene points an extended forecast keeps per block for its preview
+MIN_MAP = 0.01         # ... those whose contact value reaches this somewhere in the block
 
 
 def preview_joint_index(settings) -> int | None:
@@ -54,3 +59,23 @@ def show_contacts(context, prep, result, settings,
     except BaseException:
         ownership.remove_forecast(obj)                # leave no half-made forecast behind
         raise
+
+
+def joined_blocks(blocks: list, points: list, future: int, total: int) -> tuple[np.ndarray, np.ndarray]:
+    """The scene points [N, 3] and contact maps [F, J, N] of an extended forecast's blocks: one block's
+    as they are; of several, each block's points touched most (at most KEPT_POINTS above MIN_MAP) with
+    their maps over that block's frames, zero elsewhere."""
+    if len(blocks) == 1:
+        return points[0], blocks[0][1][0, :total]
+    kept = []
+    for (_, maps), pts in zip(blocks, points):
+        peak = maps[0].max(axis=(0, 1))
+        order = np.argsort(-peak)[:KEPT_POINTS]
+        kept.append(order[peak[order] >= MIN_MAP])
+    out = np.zeros((total, blocks[0][1].shape[2], sum(len(k) for k in kept)), np.float32)
+    at = 0
+    for b, ((_, maps), keep) in enumerate(zip(blocks, kept)):
+        frames = slice(b * future, min(total, (b + 1) * future))
+        out[frames, :, at:at + len(keep)] = maps[0, :frames.stop - frames.start][:, :, keep]
+        at += len(keep)
+    return np.concatenate([pts[keep] for pts, keep in zip(points, kept)]), out

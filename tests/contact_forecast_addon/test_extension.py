@@ -46,7 +46,7 @@ ALLOWED_IN_ZIP = (
     r"contact_forecast_addon/(rig|read|solve|write|blender_data|environment|ui|cli)/[a-z_]+\.py",
     r"contact_forecast_addon/rig/presets/[a-z_]+\.json",
     r"model/(__init__|skeleton|contact|dct|layers|pointops|pvcnn|contact_net|motion_net|forecaster|checkpoint)\.py",
-    r"model/(configs|torch_backend)\.py", r"model/engine/[a-z_]+\.py",
+    r"model/(configs|torch_backend|extend)\.py", r"model/engine/[a-z_]+\.py",
     r"model/weights/[a-z_]+\.safetensors", r"model/weights/MODEL_CARD\.md",
 )
 

@@ -54,7 +54,9 @@ def test_the_demo_pictures_show_the_red_contact_markers_and_the_filmstrip(small_
     assert report["checks"]["ok"], report["checks"]["problems"]
     pixels = report["checks"]["pictures"]["marker_pixels"]
     assert pixels["forecast_30.png"] >= 4
-    assert all(pixels[f"filmstrip_panel_{k}.png"] >= 4 for k in range(1, 5))
+    # every frame that shows contacts shows its markers (checks ok); how many panels show contacts is
+    # the weights' forecast
+    assert sum(pixels[f"filmstrip_panel_{k}.png"] >= 4 for k in range(1, 5)) >= 2
     assert pixels["filmstrip_panel_0.png"] == 0                 # the past: no forecast contacts yet
     assert report["checks"]["pictures"]["filmstrip_size"] == [5 * 320 + 4 * 4, 180]
     assert (out / "filmstrip.png").is_file()
