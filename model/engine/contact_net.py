@@ -6,6 +6,7 @@ import numpy as np
 from ..checkpoint import CheckpointError
 from ..configs import ContactNetConfig
 from ..dct import dct_matrix, idct_matrix, padded_dct
+from .geometry import Geometry
 from .layers import GRU, Weights, as32, facing_turn, linear, turn_points
 from .pvcnn import MAX_RESOLUTION, FeaturePropagation, SetAbstraction
 
@@ -84,24 +85,23 @@ class ContactNet:
         idct = self.idct_l[c.past:] if future_only else self.idct_l
         out = np.empty((b, len(idct), c.num_joints, n if keep is None else keep), np.float32)
         for i in range(b):
-            self.one(points[i], coeffs[i], codes[i], idct, out[i])
+            self.one(Geometry(self, points[i]), coeffs[i], codes[i], idct, out[i])
         return out
 
-    def one(self, points: np.ndarray, coeffs: np.ndarray, code: np.ndarray, idct: np.ndarray,
+    def one(self, geometry: Geometry, coeffs: np.ndarray, code: np.ndarray, idct: np.ndarray,
             out: np.ndarray) -> None:
-        """One sample: points [N, 3], coefficients [L*J, N], pose code [nh], idct rows [F, L] -> the maps
-        of the first out.shape[-1] points into out [F, J, n]."""
+        """One sample: the geometry of its points [N, 3], coefficients [L*J, N], pose code [nh], idct rows
+        [F, L] -> the maps of the first out.shape[-1] points into out [F, J, n]."""
+        points = geometry.levels[0]
         features, coords = (points, coeffs.T), points
-        skips, skip_coords = [], []
-        for sa in self.sa:
+        skips = []
+        for i, sa in enumerate(self.sa):
             skips.append(features)
-            skip_coords.append(coords)
-            features, coords = sa(features, coords)
+            features, coords = sa(features, coords, geometry, i)
         skips[0] = coeffs.T
         features = np.concatenate([features, np.broadcast_to(code, (features.shape[0], code.shape[0]))], axis=1)
-        for fp, skip, fine in zip(self.fp, reversed(skips), reversed(skip_coords)):
-            features = fp(features, coords, skip, fine)
-            coords = fine
+        for j, (fp, skip) in enumerate(zip(self.fp, reversed(skips))):
+            features = fp(features, skip, geometry, len(self.sa) - 1 - j)
         # The head channel-first ([C, n]): the residual lands in the coefficients' own layout (eq. 6), and the
         # inverse DCT writes the maps in place. (Blocks of 256 points, to keep the residual in the cache, were
         # slower: 1.16x at N = 2048, 1.28x at N = 5000.)

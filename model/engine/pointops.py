@@ -7,6 +7,8 @@ operations run in the same order, so the choices are the same.
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
@@ -23,19 +25,29 @@ def normalize_coords(coords: np.ndarray, resolution: int) -> np.ndarray:
     return np.clip(c * np.float32(resolution), 0.0, resolution - 1, out=c)
 
 
-def voxelize(parts: tuple, u: np.ndarray, resolution: int) -> tuple[np.ndarray, np.ndarray]:
-    """Average the features of the points in each voxel (`model.pointops.avg_voxelize`).
+class VoxelLayout(NamedTuple):
+    """Which voxel each point falls in, as `voxel_means` reads it (`voxel_layout`)."""
+    order: np.ndarray            # [N] the points sorted by voxel, in index order within one
+    starts: np.ndarray           # [V] where each occupied voxel's points start in `order`
+    counts: np.ndarray           # [V, 1] float32: how many points each holds
+    cells: np.ndarray            # [V] the occupied voxels' flat indices x*R^2 + y*R + z, ascending
 
-    parts: features [N, C_i] that make the C channels together; u [N, 3] from `normalize_coords`.
-    Returns (the occupied voxels' flat indices x*R^2 + y*R + z [V], ascending; their mean features
-    [V, C]); the grid is zero elsewhere. A point goes to voxel round(u), halves to even.
-    """
+
+def voxel_layout(u: np.ndarray, resolution: int) -> VoxelLayout:
+    """u [N, 3] from `normalize_coords` -> the voxel of each point: round(u), halves to even."""
     v = np.rint(u).astype(np.int64)
     flat = (v[:, 0] * resolution + v[:, 1]) * resolution + v[:, 2]
     order = np.argsort(flat, kind="stable")          # within a voxel, points in index order
     ranked = flat[order]
     starts = np.flatnonzero(np.r_[True, ranked[1:] != ranked[:-1]])
     counts = np.diff(np.r_[starts, len(ranked)]).astype(np.float32)
+    return VoxelLayout(order, starts, counts[:, None], ranked[starts])
+
+
+def voxel_means(parts: tuple, layout: VoxelLayout) -> np.ndarray:
+    """The mean features of the points in each occupied voxel [V, C] (`model.pointops.avg_voxelize`).
+    parts: features [N, C_i] that make the C channels together."""
+    order, starts = layout.order, layout.starts
     sums = []
     for part in parts:
         if part.T.flags.c_contiguous and part.shape[1] > 1:      # channel-first in memory: sum along rows
@@ -43,7 +55,14 @@ def voxelize(parts: tuple, u: np.ndarray, resolution: int) -> tuple[np.ndarray, 
         else:
             sums.append(np.add.reduceat(part[order], starts, axis=0))
     sums = sums[0] if len(sums) == 1 else np.concatenate(sums, axis=1)
-    return ranked[starts], sums / counts[:, None]
+    return sums / layout.counts
+
+
+def voxelize(parts: tuple, u: np.ndarray, resolution: int) -> tuple[np.ndarray, np.ndarray]:
+    """Average the features of the points in each voxel: (the occupied voxels' flat indices [V], ascending;
+    their mean features [V, C]); the grid is zero elsewhere (`voxel_layout`, `voxel_means`)."""
+    layout = voxel_layout(u, resolution)
+    return layout.cells, voxel_means(parts, layout)
 
 
 def _offsets(size: int) -> np.ndarray:
@@ -114,25 +133,43 @@ def conv_weight(weight: np.ndarray, layout: str) -> np.ndarray:
     return np.ascontiguousarray(taps if layout == "scatter" else taps.reshape(9, 3 * c_in, c_out))
 
 
-def trilinear_devoxelize(grid: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """grid [R, R, R, C] at the points u [N, 3] (voxel i at coordinate i) -> [N, C]
-    (`model.pointops.trilinear_devoxelize`)."""
-    r, c = grid.shape[0], grid.shape[3]
-    flat = grid.reshape(r ** 3, c)
+def trilinear_corners(u: np.ndarray, resolution: int) -> tuple[np.ndarray, np.ndarray]:
+    """u [N, 3] -> the 8 grid corners around each point (flat indices [8, N]) and their trilinear
+    weights [8, N, 1], corners in (x, y, z) order, low before high (`model.pointops.trilinear_devoxelize`)."""
+    r = resolution
     lo = np.floor(u)
     frac = u - lo
     lo = lo.astype(np.int64)
     hi = np.minimum(lo + 1, r - 1)
-    out = None
+    index, weight = [], []
     for cx in range(2):
         ix, wx = (hi[:, 0], frac[:, 0]) if cx else (lo[:, 0], 1 - frac[:, 0])
         for cy in range(2):
             iy, wy = (hi[:, 1], frac[:, 1]) if cy else (lo[:, 1], 1 - frac[:, 1])
             for cz in range(2):
                 iz, wz = (hi[:, 2], frac[:, 2]) if cz else (lo[:, 2], 1 - frac[:, 2])
-                corner = flat[(ix * r + iy) * r + iz] * (wx * wy * wz)[:, None]
-                out = corner if out is None else np.add(out, corner, out=out)
+                index.append((ix * r + iy) * r + iz)
+                weight.append(wx * wy * wz)
+    return np.stack(index), np.stack(weight)[:, :, None]
+
+
+def devoxelize(grid: np.ndarray, corners: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """grid [R, R, R, C] at the points whose `trilinear_corners` are given -> [N, C]."""
+    index, weight = corners
+    flat = grid.reshape(-1, grid.shape[3])
+    out = flat[index[0]]
+    out *= weight[0]
+    for k in range(1, len(index)):
+        corner = flat[index[k]]
+        corner *= weight[k]
+        out += corner
     return out
+
+
+def trilinear_devoxelize(grid: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """grid [R, R, R, C] at the points u [N, 3] (voxel i at coordinate i) -> [N, C]
+    (`model.pointops.trilinear_devoxelize`)."""
+    return devoxelize(grid, trilinear_corners(u, grid.shape[0]))
 
 
 def furthest_point_sample(coords: np.ndarray, num_centers: int) -> np.ndarray:
@@ -172,26 +209,31 @@ def ball_query(centers: np.ndarray, coords: np.ndarray, radius: float, num_neigh
     """centers [M, 3], coords [N, 3] -> idx [M, K]: the first K points (index order) with squared
     distance < radius^2, the rest filled with the first found (0 if none) (`model.pointops.ball_query`)."""
     n = coords.shape[0]
-    k = min(num_neighbors, n)
     idx = np.empty((len(centers), num_neighbors), np.int64)
-    step = max(1, CHUNK // n)
+    step = max(1, CHUNK // max(n, 1))
     for s in range(0, len(centers), step):                      # [M, N] tables a chunk of centres at a time
         inside = squared_distances(centers[s:s + step], coords) < np.float32(radius * radius)
-        key = np.where(inside, np.arange(n, dtype=np.int32), np.int32(n))     # n marks "not inside"
-        found = np.sort(np.partition(key, k - 1, axis=1)[:, :k], axis=1)
-        first = np.where(found[:, :1] == n, 0, found[:, :1])
-        idx[s:s + len(found), :k] = np.where(found == n, first, found)
-        idx[s:s + len(found), k:] = first
+        rows, cols = np.nonzero(inside)                          # row by row, each row's points in index order
+        counts = np.bincount(rows, minlength=len(inside))
+        starts = np.cumsum(counts) - counts
+        rank = np.arange(len(rows)) - starts[rows]               # the how-many-th found of its centre
+        keep = rank < num_neighbors
+        first = np.zeros(len(inside), np.int64)
+        found = counts > 0
+        first[found] = cols[starts[found]]
+        block = idx[s:s + len(inside)]
+        block[:] = first[:, None]
+        block[rows[keep], rank[keep]] = cols[keep]
     return idx
 
 
-def three_nn_interpolate(fine: np.ndarray, coarse: np.ndarray, coarse_feats: np.ndarray) -> np.ndarray:
-    """fine [Nf, 3], coarse [Nc, 3], coarse_feats [Nc, C] -> [Nf, C]: inverse squared-distance weights
-    over the 3 nearest coarse points, all of them when fewer (`model.pointops.three_nn_interpolate`)."""
+def three_nn(fine: np.ndarray, coarse: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """fine [Nf, 3], coarse [Nc, 3] -> (the 3 nearest coarse points of each fine one [k, Nf], all of them
+    when fewer; their inverse squared-distance weights [Nf, k]) (`model.pointops.three_nn_interpolate`)."""
     step = max(1, CHUNK // coarse.shape[0])
     if fine.shape[0] > step:                     # [Nf, Nc] tables a chunk of fine points at a time
-        return np.concatenate([three_nn_interpolate(fine[s:s + step], coarse, coarse_feats)
-                               for s in range(0, fine.shape[0], step)])
+        parts = [three_nn(fine[s:s + step], coarse) for s in range(0, fine.shape[0], step)]
+        return np.concatenate([p[0] for p in parts], axis=1), np.concatenate([p[1] for p in parts])
     d2 = squared_distances(fine, coarse)
     rows = np.arange(fine.shape[0])
     near, dist = [], []
@@ -201,8 +243,19 @@ def three_nn_interpolate(fine: np.ndarray, coarse: np.ndarray, coarse_feats: np.
         dist.append(d2[rows, i])
         d2[rows, i] = np.inf
     inv = 1.0 / np.clip(np.stack(dist, axis=1), 1e-10, 1e10)
-    w = inv / inv.sum(axis=1, keepdims=True)
+    return np.stack(near), inv / inv.sum(axis=1, keepdims=True)
+
+
+def interpolate(coarse_feats: np.ndarray, nn: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """coarse_feats [Nc, C] at the fine points whose `three_nn` are given -> [Nf, C]."""
+    near, w = nn
     out = coarse_feats[near[0]] * w[:, :1]
     for k in range(1, len(near)):
         out += coarse_feats[near[k]] * w[:, k:k + 1]
     return out
+
+
+def three_nn_interpolate(fine: np.ndarray, coarse: np.ndarray, coarse_feats: np.ndarray) -> np.ndarray:
+    """fine [Nf, 3], coarse [Nc, 3], coarse_feats [Nc, C] -> [Nf, C]: inverse squared-distance weights
+    over the 3 nearest coarse points, all of them when fewer (`model.pointops.three_nn_interpolate`)."""
+    return interpolate(coarse_feats, three_nn(fine, coarse))

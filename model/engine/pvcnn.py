@@ -10,6 +10,7 @@ import numpy as np
 
 from ..configs import ConvSpec, FPSpec, SASpec
 from . import pointops
+from .geometry import Geometry, VoxelGrid
 from .layers import Weights, as32, fold, linear, sigmoid
 
 # The largest voxel grid the engine runs: `lite` has 16^3; the authors' 32^3 grids (8x the voxels, 4x the
@@ -85,15 +86,13 @@ class PVConv:
         self.se2 = as32(w.take(f"{v}.6.fc.2.weight", (out_channels, squeeze)).T)
         self.point_mlp = SharedMLP(w, f"{prefix}.point_features", in_channels, [out_channels])
 
-    def __call__(self, features, coords: np.ndarray) -> np.ndarray:
-        """features [N, C_in] (or a tuple of parts), coords [N, 3] -> [N, C_out]."""
-        r = self.resolution
-        u = pointops.normalize_coords(coords, r)
-        cells, means = pointops.voxelize(features if isinstance(features, tuple) else (features,), u, r)
-        grid = _leaky_relu(pointops.conv3d_sparse(cells, means, self.w1, self.b1, r))
-        grid = _leaky_relu(pointops.conv3d_dense(grid, self.w2, self.b2))
-        excite = sigmoid(np.maximum(grid.mean(axis=(0, 1, 2)) @ self.se1, 0) @ self.se2)
-        out = pointops.trilinear_devoxelize(grid, u)
+    def __call__(self, features, grid: VoxelGrid) -> np.ndarray:
+        """features [N, C_in] (or a tuple of parts) of the points whose voxels `grid` gives -> [N, C_out]."""
+        means = pointops.voxel_means(features if isinstance(features, tuple) else (features,), grid.layout)
+        voxels = _leaky_relu(pointops.conv3d_sparse(grid.layout.cells, means, self.w1, self.b1, self.resolution))
+        voxels = _leaky_relu(pointops.conv3d_dense(voxels, self.w2, self.b2))
+        excite = sigmoid(np.maximum(voxels.mean(axis=(0, 1, 2)) @ self.se1, 0) @ self.se2)
+        out = pointops.devoxelize(voxels, grid.corners)
         out *= excite                                 # SE scales channels, so after devoxelising too
         out += self.point_mlp(features)
         return out
@@ -119,14 +118,14 @@ class SetAbstraction:
         self.mlp = SharedMLP(w, f"{prefix}.mlp", channels + 3, mlp, kernel_dims=2)
         self.out_channels = self.mlp.out_channels
 
-    def __call__(self, features, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """features [N, C] (or a tuple of parts), coords [N, 3] -> (features [M, C_out], centres [M, 3])."""
+    def __call__(self, features, coords: np.ndarray, geometry: Geometry, level: int) -> tuple[np.ndarray, np.ndarray]:
+        """features [N, C] (or a tuple of parts) of the points coords [N, 3] of `level` -> (features
+        [M, C_out], centres [M, 3])."""
         for conv in self.convs:
-            features = conv(features, coords)
+            features = conv(features, geometry.get("voxels", level, conv.resolution))
         if isinstance(features, tuple):
             features = np.concatenate(features, axis=1)
-        centers = coords[pointops.furthest_point_sample(coords, self.num_centers)]
-        idx = pointops.ball_query(centers, coords, self.radius, self.num_neighbors)     # [M, K]
+        centers, idx = geometry.get("group", level)                             # idx [M, K]
         return self.mlp.grouped(coords, features, centers, idx).max(axis=1), centers
 
 
@@ -138,11 +137,10 @@ class FeaturePropagation:
         self.mlp = SharedMLP(w, f"{prefix}.mlp", in_channels + skip_channels, mlp)
         self.convs, self.out_channels = pvconv_stack(w, f"{prefix}.convs", self.mlp.out_channels, conv_spec)
 
-    def __call__(self, coarse_feats: np.ndarray, coarse_coords: np.ndarray, skip_feats: np.ndarray,
-                 fine_coords: np.ndarray) -> np.ndarray:
-        """coarse_feats [Nc, C], coarse_coords [Nc, 3], skip_feats [Nf, S], fine_coords [Nf, 3] -> [Nf, C_out]."""
-        up = pointops.three_nn_interpolate(fine_coords, coarse_coords, coarse_feats)
+    def __call__(self, coarse_feats: np.ndarray, skip_feats: np.ndarray, geometry: Geometry, fine: int) -> np.ndarray:
+        """coarse_feats [Nc, C] of level fine + 1, skip_feats [Nf, S] of level `fine` -> [Nf, C_out]."""
+        up = pointops.interpolate(coarse_feats, geometry.get("nn", fine))
         features = self.mlp((up, skip_feats))
         for conv in self.convs:
-            features = conv(features, fine_coords)
+            features = conv(features, geometry.get("voxels", fine, conv.resolution))
         return features

@@ -38,6 +38,14 @@ def test_ball_query_finds_the_same_neighbours(scene, radius, k):
     assert np.array_equal(got, want)
 
 
+def test_ball_query_of_a_centre_with_no_points_near_gives_zeros():
+    pts = np.random.default_rng(4).uniform(-1, 1, (50, 3)).astype(np.float32)
+    centers = np.concatenate([pts[:3], np.full((2, 3), 9.0, np.float32)])
+    got = npo.ball_query(centers, pts, 0.3, 8)
+    want = tpo.ball_query(channels_first(centers), channels_first(pts), 0.3, 8)[0].numpy()
+    assert np.array_equal(got, want) and not got[3:].any()
+
+
 def test_ball_query_with_fewer_points_than_neighbours_pads_with_the_first():
     pts = np.random.default_rng(3).uniform(-1, 1, (10, 3)).astype(np.float32)
     got = npo.ball_query(pts[:4], pts, 0.6, 32)
