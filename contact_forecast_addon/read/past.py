@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
+from ..blender_data.held_previews import held_previews
 from ..errors import ForecastError
 from ..rig.arrays import RigArrays
 from ..rig.frame_rate import past_frames
@@ -139,32 +140,33 @@ def read_past(context, obj, jmap: ResolvedJointMap, frame: int, past: int, model
     joints = np.empty((past,) + (weights.shape[0], 3))
     buf = np.empty(n * 16, np.float32)
     cache: dict[float, np.ndarray] = {}
-    try:
-        for k, f in enumerate(frames):
-            f = float(f)
-            if f not in cache:
-                set_frame(scene, f)
-                ev = obj.evaluated_get(depsgraph)
-                ev.pose.bones.foreach_get("matrix", buf)
-                mats = buf.reshape(n, 4, 4)                                  # column-major: row 3 = translation
-                if rig.real_count < len(rig.names):
-                    heads = rig.extend_pose(mats.transpose(0, 2, 1).astype(np.float64))[:, :3, 3]
-                else:
-                    heads = mats[:, 3, :3].astype(np.float64)
-                world = np.array(ev.matrix_world, np.float64)
-                _check_finite(obj, f, mats, check, world)
-                heads_world = heads @ world[:3, :3].T + world[:3, 3]
-                cache[f] = jmap.joints_from_heads(heads_world) * scale
-            joints[k] = cache[f]
-        set_frame(scene, frame)
-        state = read_state(obj, depsgraph)
-        future = np.broadcast_to(state.matrix_world, (future_count, 4, 4)).copy()
-        if _may_move(obj):
-            for i in range(future_count):
-                set_frame(scene, frame + 1 + i)
-                future[i] = np.array(obj.evaluated_get(depsgraph).matrix_world, np.float64)
-    finally:
-        scene.frame_set(frame_before, subframe=subframe_before)
+    with held_previews():                   # the frames read do not rebuild the forecast's previews
+        try:
+            for k, f in enumerate(frames):
+                f = float(f)
+                if f not in cache:
+                    set_frame(scene, f)
+                    ev = obj.evaluated_get(depsgraph)
+                    ev.pose.bones.foreach_get("matrix", buf)
+                    mats = buf.reshape(n, 4, 4)                                  # column-major: row 3 = translation
+                    if rig.real_count < len(rig.names):
+                        heads = rig.extend_pose(mats.transpose(0, 2, 1).astype(np.float64))[:, :3, 3]
+                    else:
+                        heads = mats[:, 3, :3].astype(np.float64)
+                    world = np.array(ev.matrix_world, np.float64)
+                    _check_finite(obj, f, mats, check, world)
+                    heads_world = heads @ world[:3, :3].T + world[:3, 3]
+                    cache[f] = jmap.joints_from_heads(heads_world) * scale
+                joints[k] = cache[f]
+            set_frame(scene, frame)
+            state = read_state(obj, depsgraph)
+            future = np.broadcast_to(state.matrix_world, (future_count, 4, 4)).copy()
+            if _may_move(obj):
+                for i in range(future_count):
+                    set_frame(scene, frame + 1 + i)
+                    future[i] = np.array(obj.evaluated_get(depsgraph).matrix_world, np.float64)
+        finally:
+            scene.frame_set(frame_before, subframe=subframe_before)
     return PastWindow(joints=joints, frames=frames, padded=padded, state=state, future_world=future,
                       metres_per_unit=scale)
 

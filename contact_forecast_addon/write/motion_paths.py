@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import bpy
 
+from ..blender_data.held_previews import held_previews
+
 PATHS = "contact_forecast_paths"       # on the armature object: the user's motion-path state
 JOINTS = ("pelvis", "left_foot", "right_foot", "left_wrist", "right_wrist")
 # Bone selection: on the bone (4.2-4.5), on the pose bone (5.0+).
@@ -65,7 +67,8 @@ def _calculate(context, obj, bones: list[str], viz_values: dict) -> None:
         bpy.ops.pose.paths_clear(only_selected=False)
         if bones:
             bpy.ops.pose.paths_calculate(display_type=viz.type, range=viz.range, bake_location=viz.bake_location)
-    _in_pose_mode(context, obj, bones, run)
+    with held_previews():                   # each path frame would rebuild the previews too
+        _in_pose_mode(context, obj, bones, run)
 
 
 def show_motion_paths(context, obj, bones: list[str], start: int, end: int) -> str:

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..blender_data.held_previews import PREVIEW_MODIFIER, PREVIEW_TAG
+
 ATTRIBUTE_PREFIX = "contact_map_"       # + the scene frame: the contact values of that frame
 VALUE = "contact"                       # the evaluated preview's contact value of the frame shown
 COLOR = "contact_color"                 # the evaluated preview's colour (POINT domain)
@@ -102,13 +104,13 @@ def create_contact_preview(obj, collection, points: np.ndarray, frames: np.ndarr
         mesh.update()
         preview = bpy.data.objects.new(name, mesh)
         made.append(preview)
-        preview["contact_forecast_shows"] = label
+        preview[PREVIEW_TAG] = label
         preview["contact_forecast_frames"] = [int(frames[0]), int(frames[-1])]
         collection.objects.link(preview)
         materials = _bin_materials(name, made)
         group = _node_group(name, int(frames[0]), int(frames[-1]), materials, radius)
         made.append(group)
-        mod = preview.modifiers.new("Contact Map", 'NODES')
+        mod = preview.modifiers.new(PREVIEW_MODIFIER, 'NODES')
         mod.node_group = group
     except BaseException:
         bpy.data.batch_remove(made)

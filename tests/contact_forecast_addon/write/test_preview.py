@@ -199,3 +199,31 @@ def test_a_large_preview_stores_every_frame(blender, walk):
     bpy.context.scene.frame_set(75)
     ev = evaluated_preview(bpy, bpy.data.objects[result.preview])
     assert np.abs(ev["contact"] - maps[14].max(axis=0)).max() < 1e-6
+
+
+def test_reading_the_past_and_computing_paths_leave_the_previews_unevaluated(blender, walk):
+    """A preview rebuilds on every frame evaluated; a forecast evaluates dozens (its past, its motion
+    paths), so it holds every preview still while it does, and gives them back as they were."""
+    bpy = blender.bpy
+    cp = blender.submodule("contact_forecast_addon.write.preview")
+    forecast(blender, walk)
+    other = cp.create_contact_preview(bpy.data.objects.new("R", None), bpy.context.scene.collection,
+                                      np.zeros((3, 3)), np.array([5, 6]), np.zeros((2, 3)), 0.1, "test")[0]
+    other.modifiers["Contact Map"].show_viewport = False       # a second preview, its modifier turned off
+    shown_at = []                                               # per frame evaluated: previews whose nodes run
+
+    def look(scene, depsgraph):
+        shown_at.append([o.name for o in bpy.data.objects if "contact_forecast_shows" in o
+                         and o.modifiers["Contact Map"].show_viewport])
+    bpy.app.handlers.frame_change_post.append(look)
+    try:
+        again = forecast(blender, walk, motion_paths=True)
+    finally:
+        bpy.app.handlers.frame_change_post.remove(look)
+    assert "motion_paths" in again.timings
+    assert len(shown_at) > 60 and not any(shown_at[:-1])       # the past's frames and the paths' frames
+    assert bpy.data.objects[again.preview].modifiers["Contact Map"].show_viewport
+    assert not other.modifiers["Contact Map"].show_viewport
+    shown = again.contact_maps.max(axis=1)
+    bpy.context.scene.frame_set(int(again.frames[5]))
+    assert np.abs(evaluated_preview(bpy, bpy.data.objects[again.preview])["contact"] - shown[5]).max() < 1e-6
