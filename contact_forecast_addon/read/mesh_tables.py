@@ -29,6 +29,7 @@ BLOCK = 4096                 # faces per block
 LARGE = 0.25                 # a block with a face wider than this share of the radius is sampled exactly
 FAR = 1e10                   # a coordinate beyond this is a bad value, not geometry
 MAX_DRAWS = 1 << 20          # draws per round, whatever the acceptance
+SLICE = 256 * BLOCK          # faces a table is built from at a time: transient memory stays bounded
 
 
 @dataclass
@@ -49,8 +50,10 @@ class MeshTable:
                                       self.block_hi, self.block_area, self.block_width))
 
 
-def build_table(vertices: np.ndarray, faces: np.ndarray) -> MeshTable:
-    """The table of a mesh: vertices [V, 3], faces [F, 3] (triangles) or [F, 4] (quads) vertex indices."""
+def build_table(vertices: np.ndarray, faces: np.ndarray, threads: int = 1) -> MeshTable:
+    """The table of a mesh: vertices [V, 3], faces [F, 3] (triangles) or [F, 4] (quads) vertex indices.
+    Slices of whole blocks are filled on up to `threads` threads (numpy frees the interpreter lock
+    for each slice's large array operations)."""
     co = np.ascontiguousarray(vertices, np.float32).reshape(-1, 3)
     faces = np.ascontiguousarray(faces, np.int32)
     faces = faces.reshape(-1, faces.shape[-1] if faces.ndim == 2 else 3)
@@ -59,43 +62,56 @@ def build_table(vertices: np.ndarray, faces: np.ndarray) -> MeshTable:
     bad = not finite.all()
     if bad:
         faces = faces[finite[faces].all(axis=1)]
-    n, sides = faces.shape
+    n = len(faces)
     blocks = -(-n // BLOCK)
-    area = np.empty(n, np.float64)
-    split = np.zeros(n, bool)
-    block_lo, block_hi = np.empty((blocks, 3)), np.empty((blocks, 3))
-    block_width = np.empty(blocks)
-    step = 256 * BLOCK
-    for s in range(0, n, step):                    # in slices of whole blocks: transient memory stays bounded
-        f = faces[s:s + step]
-        bs = slice(s // BLOCK, (s + len(f) + BLOCK - 1) // BLOCK)
-        corners = np.ascontiguousarray(f.T)
-        xyz = [np.take(axis, corners) for axis in axes]                  # 3 x [sides, K], rows contiguous
-        v = [tuple(c[j] for c in xyz) for j in range(sides)]             # corner j: (x, y, z)
-        n1 = _cross3(v[0], v[1], v[2])
-        if sides == 3:
-            area[s:s + len(f)] = _norm_half(n1)
-        else:
-            n2 = _cross3(v[0], v[2], v[3])
-            a, b = _norm_half(n1), _norm_half(n2)
-            concave = n1[0] * n2[0] + n1[1] * n2[1] + n1[2] * n2[2] < 0
-            if concave.any():
-                c = np.flatnonzero(concave)
-                pick = [tuple(x[c] for x in corner) for corner in v]
-                a[c] = _norm_half(_cross3(pick[1], pick[2], pick[3]))
-                b[c] = _norm_half(_cross3(pick[1], pick[3], pick[0]))
-            split[s:s + len(f)] = concave
-            area[s:s + len(f)] = a + b
-        width = np.zeros(len(f), np.float32)
-        for k, c in enumerate(xyz):                # per axis: reductions along contiguous rows are fast
-            lo, hi = c.min(axis=0), c.max(axis=0)
-            np.maximum(width, hi - lo, out=width)
-            block_lo[bs, k] = _per_block(lo, np.minimum)
-            block_hi[bs, k] = _per_block(hi, np.maximum)
-        block_width[bs] = _per_block(width, np.maximum)
-    block_area = np.add.reduceat(area, np.arange(0, n, BLOCK)) if n else np.zeros(0)
-    return MeshTable(vertices=co, faces=faces, split=split, cum_area=np.cumsum(area), block_lo=block_lo,
-                     block_hi=block_hi, block_area=block_area, block_width=block_width, bad=bad)
+    table = MeshTable(vertices=co, faces=faces, split=np.zeros(n, bool), cum_area=np.empty(n, np.float64),
+                      block_lo=np.empty((blocks, 3)), block_hi=np.empty((blocks, 3)), block_area=np.zeros(0),
+                      block_width=np.empty(blocks), bad=bad)
+    starts = range(0, n, SLICE)
+    if threads > 1 and len(starts) > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(min(threads, len(starts))) as pool:
+            list(pool.map(lambda s: _fill_slice(table, axes, s), starts))
+    else:
+        for s in starts:
+            _fill_slice(table, axes, s)
+    area = table.cum_area                          # face areas until here
+    table.block_area = np.add.reduceat(area, np.arange(0, n, BLOCK)) if n else np.zeros(0)
+    np.cumsum(area, out=area)
+    return table
+
+
+def _fill_slice(table: MeshTable, axes: list, s: int) -> None:
+    """Face areas (into cum_area), quad splits and block boxes and widths of the faces s..s + SLICE."""
+    f = table.faces[s:s + SLICE]
+    sides = f.shape[1]
+    bs = slice(s // BLOCK, (s + len(f) + BLOCK - 1) // BLOCK)
+    corners = np.ascontiguousarray(f.T, dtype=np.intp)               # [sides, K]: np.take wants intp indices
+    xyz = [np.take(axis, corners) for axis in axes]                  # 3 x [sides, K], rows contiguous
+    v = [tuple(c[j] for c in xyz) for j in range(sides)]             # corner j: (x, y, z)
+    n1 = _cross3(v[0], v[1], v[2])
+    area = table.cum_area[s:s + len(f)]
+    if sides == 3:
+        area[:] = _norm_half(n1)
+    else:
+        n2 = _cross3(v[0], v[2], v[3])
+        a, b = _norm_half(n1), _norm_half(n2)
+        concave = n1[0] * n2[0] + n1[1] * n2[1] + n1[2] * n2[2] < 0
+        if concave.any():
+            c = np.flatnonzero(concave)
+            pick = [tuple(x[c] for x in corner) for corner in v]
+            a[c] = _norm_half(_cross3(pick[1], pick[2], pick[3]))
+            b[c] = _norm_half(_cross3(pick[1], pick[3], pick[0]))
+        table.split[s:s + len(f)] = concave
+        area[:] = a + b
+    width = np.zeros(len(f), np.float32)
+    for k, c in enumerate(xyz):                # per axis: reductions along contiguous rows are fast
+        lo, hi = c.min(axis=0), c.max(axis=0)
+        np.maximum(width, hi - lo, out=width)
+        table.block_lo[bs, k] = _per_block(lo, np.minimum)
+        table.block_hi[bs, k] = _per_block(hi, np.maximum)
+    table.block_width[bs] = _per_block(width, np.maximum)
 
 
 def _cross3(p0: tuple, p1: tuple, p2: tuple) -> tuple:

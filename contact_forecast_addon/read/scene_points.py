@@ -19,6 +19,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..environment.weights import cpu_threads
 from ..errors import ForecastError
 from .mesh_tables import (
     FAR,
@@ -91,13 +92,14 @@ def _table_key(mesh) -> tuple:
     return mesh.as_pointer(), mesh.session_uid, n, len(mesh.loop_triangles), probe
 
 
-def mesh_table(mesh) -> MeshTable:
-    """The area table of an evaluated mesh, built on first use and kept while the mesh is unchanged."""
+def mesh_table(mesh, threads: int = 1) -> MeshTable:
+    """The area table of an evaluated mesh, built on first use (on up to `threads` threads) and kept
+    while the mesh is unchanged."""
     key = _table_key(mesh)
     entry = _TABLES.get(key)
     if entry is None:
         co, faces = mesh_arrays(mesh)
-        entry = _TABLES[key] = [build_table(co, faces), 0]
+        entry = _TABLES[key] = [build_table(co, faces, threads), 0]
         del co, faces
     entry[1] = _SAMPLINGS[0]
     _TABLES.move_to_end(key)
@@ -116,19 +118,31 @@ def mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
     co = co.reshape(-1, 3)
     face_of = np.empty(len(mesh.loop_triangles), np.int32)
     mesh.loop_triangle_polygons.foreach_get("value", face_of)
-    sides = np.bincount(face_of, minlength=len(mesh.polygons)) + 2      # a face of k corners: k - 2 triangles
-    if len(sides) and sides.max() <= 4:
+    if _all_quads(face_of, len(mesh.polygons)):
+        sides = None
+    else:
+        sides = np.bincount(face_of, minlength=len(mesh.polygons)) + 2  # a face of k corners: k - 2 triangles
+    if sides is None or (len(sides) and sides.max() <= 4):
         corners = np.empty(len(mesh.loops), np.int32)
         corner_vert = mesh.attributes.get(".corner_vert")
         (corner_vert.data if corner_vert is not None else mesh.loops).foreach_get(
             "value" if corner_vert is not None else "vertex_index", corners)
-        if (sides == 4).all():
+        if sides is None:
             return co, corners.reshape(-1, 4)
         start = np.concatenate([[0], np.cumsum(sides)[:-1]])
         return co, corners[start[:, None] + np.minimum(np.arange(4), sides[:, None] - 1)]
     tris = np.empty(len(mesh.loop_triangles) * 3, np.int32)
     mesh.loop_triangles.foreach_get("vertices", tris)
     return co, tris.reshape(-1, 3)
+
+
+def _all_quads(face_of: np.ndarray, faces: int) -> bool:
+    """Whether the loop triangles' faces [T] are 0, 0, 1, 1, ...: every face split in two, so a quad
+    (a subdivided mesh's case; a count of triangles per face costs ten times more on 8 M of them)."""
+    if faces == 0 or len(face_of) != 2 * faces:
+        return False
+    order = np.arange(faces, dtype=np.int32)
+    return bool(np.array_equal(face_of[0::2], order) and np.array_equal(face_of[1::2], order))
 
 
 def _drop_idle_tables() -> None:
@@ -152,6 +166,7 @@ def sample_scene(context, armature, center, radius: float, count: int, seed: int
     t0 = time.perf_counter()
     depsgraph = context.evaluated_depsgraph_get()
     view_layer = context.view_layer
+    threads = cpu_threads(context)                    # Blender's: area tables are built on them
     own = character_objects(armature)
     include = _collection_objects(include_collection) if include_collection is not None else None
     exclude = _collection_objects(exclude_collection)
@@ -203,7 +218,7 @@ def sample_scene(context, armature, center, radius: float, count: int, seed: int
         near &= np.abs(np.linalg.det(matrices[:, :3, :3])) > 1e-30        # not scaled flat to nothing
         if not near.any() or len(mesh.polygons) == 0:
             continue
-        table = mesh_table(mesh)
+        table = mesh_table(mesh, threads)
         if table.bad:
             bad.update(sources[i] for i in np.flatnonzero(near))
         group = Placements(table, matrices[near, :3, :3], matrices[near, :3, 3] - center,   # float64 first

@@ -127,3 +127,15 @@ def test_far_blocks_give_nothing_and_bad_vertices_are_left_out():
     assert np.isfinite(table.cum_area).all()
     drawn, exact = tables.near_blocks(place(table, offset=(50.0, 0, 0)), 1.0)
     assert len(drawn[0]) == 0 and len(exact[0]) == 0
+
+
+def test_a_table_built_on_threads_slice_by_slice_is_the_one_built_at_once(monkeypatch):
+    verts, faces = quads(4.0, 120)                                   # 14,401 faces, a concave one among them
+    verts[faces[7, 1]] = 0.1 * verts[faces[7, 1]] + 0.9 * verts[faces[7, [0, 2, 3]]].mean(axis=0)
+    whole = tables.build_table(verts, faces)
+    monkeypatch.setattr(tables, "SLICE", 2 * tables.BLOCK)             # 2 blocks a slice: 2 slices per thread
+    for threads in (1, 3):
+        sliced = tables.build_table(verts, faces, threads=threads)
+        for name in ("faces", "split", "cum_area", "block_lo", "block_hi", "block_area", "block_width"):
+            assert np.array_equal(getattr(sliced, name), getattr(whole, name)), name
+    assert whole.split[7] and len(whole.block_area) == 4

@@ -205,14 +205,16 @@ def test_triangles_read_fast_are_blenders_own(blender, blender_scene):
              (6, 0, 0), (7, 0, 0), (6.5, 1, 0),                    # a triangle
              (8, 0, 0), (9, 0, 0), (9, 1, 0), (8.5, 1.5, 0), (8, 1, 0)]   # a pentagon
     faces = [(0, 1, 2, 3), (4, 5, 6, 7), (8, 9, 10, 11), (12, 13, 14)]
-    for with_pentagon in (False, True):
+    for kind in ("quads", "mixed", "pentagon"):
+        with_pentagon = kind == "pentagon"
         mesh = bpy.data.meshes.new("Mixed")
-        mesh.from_pydata(verts, [], faces + ([(15, 16, 17, 18, 19)] if with_pentagon else []))
+        mesh.from_pydata(verts, [], faces[:3] if kind == "quads" else
+                         faces + ([(15, 16, 17, 18, 19)] if with_pentagon else []))
         mesh.calc_loop_triangles()
         own = np.empty(3 * len(mesh.loop_triangles), np.int32)
         mesh.loop_triangles.foreach_get("vertices", own)
         table = tables.build_table(*ss.mesh_arrays(mesh))
-        assert table.faces.shape[1] == (3 if with_pentagon else 4)
+        assert table.faces.shape == ((10, 3) if with_pentagon else (3 if kind == "quads" else 4, 4))
         tris = tables.face_triangles(table, np.arange(len(table.faces))).reshape(-1, 3)
         tris = [t for t in tris.tolist() if len(set(t)) == 3]          # a triangle's second is no triangle
         assert sorted(map(sorted, tris)) == sorted(map(sorted, own.reshape(-1, 3).tolist()))
