@@ -172,6 +172,7 @@ def _steps(context, armature, frame, settings):
     points, maps = joined_blocks(out.blocks, [s.points for s in samples], meta.future, total)
     result = ForecastResult(**key_forecast(context, prep, window, joints, out.contact_points[0], meta.fps,
                                            settings, rec, ground_points=np.concatenate([s.points for s in samples])))
+    result.timings["keys_written"] = time.perf_counter() - t_start      # what follows shows the forecast
     result.contact_maps, result.scene_points, result.network_joints = maps, points, joints
     result.scene_reused = samples[0].reused
     show_contacts(context, prep, result, settings, meta.fps, mpu, preview_joint)

@@ -14,6 +14,12 @@ import numpy as np
 from . import keying, ownership
 
 
+def _same(a, b) -> np.ndarray:
+    """np.isclose(a, b, rtol=1e-5, atol=1e-5) for finite values, without its cost per call (a forecast
+    compares a few keys on each of hundreds of curves)."""
+    return np.abs(a - b) <= 1e-5 + 1e-5 * np.abs(b)
+
+
 def _held(x, y, ux, uy) -> np.ndarray:
     """Which keys (x, y) the curve with keys (ux, uy) holds, at the same frame with the same value."""
     if not len(ux):
@@ -21,7 +27,7 @@ def _held(x, y, ux, uy) -> np.ndarray:
     j = np.clip(np.searchsorted(ux, x), 1, len(ux)) - 1
     out = np.zeros(len(x), bool)
     for k in (j, np.minimum(j + 1, len(ux) - 1)):
-        out |= (np.abs(ux[k] - x) < 1e-4) & np.isclose(uy[k], y, rtol=1e-5, atol=1e-5)
+        out |= (np.abs(ux[k] - x) < 1e-4) & _same(y, uy[k])
     return out
 
 
@@ -48,12 +54,12 @@ def user_keys(obj) -> list[tuple[str, int, float, float, str]]:
         if row is not None:
             k = np.rint(x - rec.frame - 1).astype(int)
             keyed = (k >= 0) & (k < count) & (np.abs(x - np.rint(x)) < 1e-6)
-            ours[keyed] = np.isclose(y[keyed], row[k[keyed]], rtol=1e-5, atol=1e-5)
+            ours[keyed] = _same(y[keyed], row[k[keyed]])
             at = np.abs(x - rec.frame) < 1e-6          # the key the forecast puts at the current frame
             before = ufc.evaluate(rec.frame) if ufc is not None else (rec.user_values or {}).get(
                 f"{fc.data_path}|{fc.array_index}")
             if before is not None:
-                ours[at] |= np.isclose(y[at], before, rtol=1e-5, atol=1e-5)
+                ours[at] |= _same(y[at], before)
         for i in np.flatnonzero(~ours):
             kp = fc.keyframe_points[int(i)]
             found.append((fc.data_path, fc.array_index, float(x[i]), float(y[i]), kp.interpolation))

@@ -63,13 +63,14 @@ def bench_command(opts) -> int:
     print("warm forecast, median of", opts.runs, "runs:")
     for step, seconds in warm.items():
         print(f"  {step:<16} {seconds * 1000:8.1f} ms")
-    print(f"cold forecast (fresh process: torch import, weights, forecast): {cold['total_s'] * 1000:.0f} ms "
+    print(f"cold forecast (fresh process: bpy, file, add-on, weights, forecast): {cold['total_s'] * 1000:.0f} ms "
           f"(forecast call {cold['forecast_s'] * 1000:.0f} ms)")
     print(f"extend to {extend['seconds']:g} s: {extend['extend_s'] * 1000:.0f} ms against "
           f"{extend['forecast_s'] * 1000:.0f} ms for one forecast ({extend['ratio']:.2f}x; blocks "
           + " / ".join(f"{s * 1000:.0f}" for s in extend["blocks_s"]) + " ms)")
-    print(f"live update (one key changed, scene unchanged): {live['live_update_s'] * 1000:.0f} ms median of "
-          f"{live['runs']} (scene sample reused in {live['scene_reused']})")
+    print(f"live update (one key changed, scene unchanged): {live['live_update_s'] * 1000:.0f} ms to the keys "
+          f"written, {live['live_update_shown_s'] * 1000:.0f} ms with the empties, preview and paths shown; "
+          f"median of {live['runs']} (scene sample reused in {live['scene_reused']})")
     print(f"keying {keying['keys']} keys: bulk {keying['bulk_s'] * 1000:.1f} ms, per-key keyframe_insert "
           f"{keying['per_key_keyframe_insert_s'] * 1000:.1f} ms ({keying['speedup']:.0f}x)")
     here = report['warm_median_s']['sample_scene'] * 1000
@@ -109,7 +110,7 @@ def _large_scene(opts, kind: str) -> dict:
 
 def _cold_forecast(opts, blend: str, rig: str, frame: int) -> dict:
     """One forecast in a fresh process on the saved file: the whole process (bpy import, file open,
-    add-on enable, then torch import, weight loading and the forecast) and the forecast call alone."""
+    add-on enable, then the engine import, weight loading and the forecast) and the forecast call alone."""
     code = (
         "import sys, time, json; sys.path.insert(0, sys.argv[1]); import bpy;"
         "from contact_forecast_addon.cli.blender_setup import load_api;"

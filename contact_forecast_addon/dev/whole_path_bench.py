@@ -4,7 +4,7 @@ demo's skinned character, timed step by step.
 The scene is the demo's room and walk, plus a floor under it subdivided by a modifier and a
 high-poly prop instanced from a collection around the character, so the sampling has to read
 modifier-evaluated meshes and instances. `time_forecasts` times warm forecasts (median per step),
-and `time_keying` bulk keying against per-key `keyframe_insert`; the cold forecast (torch import and
+and `time_keying` bulk keying against per-key `keyframe_insert`; the cold forecast (engine import and
 weight loading) is timed by dev/run.py in a fresh process on the saved file.
 
 A developer tool that runs from the source tree (dev/ is not in the extension zip): `api` is the
@@ -143,11 +143,19 @@ def time_extend(bpy, api, rig, frame: int, seconds: float = 6.0, runs: int = 3) 
 
 def time_live_updates(bpy, api, rig, frame: int, runs: int = 7) -> dict:
     """Live (ui/live.py) on the rig: one key before the frame changed, then the timer's step that
-    forecasts again, timed from the start of the step to the keys written (median of `runs`)."""
+    forecasts again, timed from the start of the step to the keys written (the forecast's timings
+    say when) and to its end, the empties, preview and motion paths shown (medians of `runs`)."""
     live = installed_module(api, "ui.live")
     keying = installed_module(api, "blender_data.keying")
     scene = bpy.context.scene
     scene.frame_set(frame)
+    forecast, forecast_calls = live.api.forecast, []
+
+    def noted_forecast(*args, **kwargs):            # when the step calls the forecast
+        forecast_calls.append(time.perf_counter())
+        return forecast(*args, **kwargs)
+
+    live.api.forecast = noted_forecast
     live.start_live(bpy.context, rig)
     try:
         now = 0.0
@@ -156,21 +164,26 @@ def time_live_updates(bpy, api, rig, frame: int, runs: int = 7) -> dict:
         bag = keying.existing_channelbag(rig, rig.animation_data.action)
         path, index = next((fc.data_path, fc.array_index) for fc in bag.fcurves
                            if "rotation" in fc.data_path and len(fc.keyframe_points) > 2)
-        seconds, reused = [], 0
+        seconds, to_keys, reused = [], [], 0
         for k in range(runs):
             curve = keying.existing_channelbag(rig, rig.animation_data.action).fcurves.find(path, index=index)
             key = min(curve.keyframe_points, key=lambda kp: abs(kp.co.x - (frame - 10)))
             key.co.y += 0.02 if k % 2 == 0 else -0.02
             curve.update()
             assert live.live_update(bpy.context, now=now + 10 * k) == "waiting"
-            t0 = time.perf_counter()
+            started = time.perf_counter()
+            forecast_calls.clear()
             assert live.live_update(bpy.context, now=now + 10 * k + 5) == "forecast"
-            seconds.append(time.perf_counter() - t0)
-            reused += live.last_forecast().scene_reused
+            seconds.append(time.perf_counter() - started)
+            result = live.last_forecast()
+            to_keys.append(forecast_calls[0] - started + result.timings["keys_written"])
+            reused += result.scene_reused
     finally:
         live.stop_live()
+        live.api.forecast = forecast
     api.clear(bpy.context, rig)
-    return {"live_update_s": statistics.median(seconds), "runs": runs, "scene_reused": reused}
+    return {"live_update_s": statistics.median(to_keys), "live_update_shown_s": statistics.median(seconds),
+            "runs": runs, "scene_reused": reused}
 
 
 def time_keying(bpy, api, rig, frames: int = 60) -> dict:

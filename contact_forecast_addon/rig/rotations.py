@@ -103,13 +103,19 @@ def continuous_quaternions(q: np.ndarray, previous: np.ndarray | None = None) ->
     q [T, ..., 4]; `previous` [..., 4] is the value before the first (the last observed key).
     """
     q = np.array(q, float)
-    prev = None if previous is None else np.asarray(previous, float)
-    for t in range(q.shape[0]):
-        if prev is not None:
-            flip = np.sum(q[t] * prev, -1) < 0
-            q[t][flip] *= -1
-        prev = q[t]
-    return q
+    if not len(q):
+        return q
+    before = q[:1] if previous is None else np.asarray(previous, float)[None]
+    dots = np.sum(q * np.concatenate([before, q[:-1]]), -1)            # each against the one before, unflipped
+    if (dots == 0).any():                                              # a right angle: keep the step-by-step rule
+        prev = None if previous is None else np.asarray(previous, float)
+        for t in range(q.shape[0]):
+            if prev is not None:
+                q[t][np.sum(q[t] * prev, -1) < 0] *= -1
+            prev = q[t]
+        return q
+    # Flipped against the flipped one before: the signs multiply along time.
+    return q * np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=0)[..., None]
 
 
 def euler_to_matrix(e: np.ndarray, order: str = "XYZ") -> np.ndarray:

@@ -140,7 +140,7 @@ def _bin_materials(name: str, made: list) -> list:
         out_node = nodes.new("ShaderNodeOutputMaterial")
         links.new(attr.outputs["Color"], emit.inputs["Color"])
         links.new(emit.outputs["Emission"], out_node.inputs["Surface"])
-        attr.location, emit.location, out_node.location = (-400, 0), (-180, 0), (40, 0)
+        _place(nodes, {attr: (-400, 0), emit: (-180, 0), out_node: (40, 0)})
         out.append(mat)
     return out
 
@@ -203,11 +203,14 @@ def _node_group(name: str, first: int, last: int, materials: list, radius: float
 
     index = nodes.new("GeometryNodeInputIndex")
     stored = store(inputs.outputs["Geometry"], SCENE_POINT, 'INT', index.outputs["Index"])
+    stores = [stored]
     stored = store(stored.outputs["Geometry"], VALUE, 'FLOAT', frame_value.outputs["Attribute"])
+    stores.append(stored)
     ramp = nodes.new("ShaderNodeValToRGB")
     _fill_ramp(ramp.color_ramp)
     link(frame_value.outputs["Attribute"], ramp.inputs[0])
     stored = store(stored.outputs["Geometry"], COLOR, 'FLOAT_COLOR', ramp.outputs["Color"])
+    stores.append(stored)
     # The per-frame attributes are not needed past this point: do not copy them into the points.
     remove = nodes.new("GeometryNodeRemoveAttribute")
     _set_wildcard(remove)
@@ -220,10 +223,13 @@ def _node_group(name: str, first: int, last: int, materials: list, radius: float
     value.inputs["Name"].default_value = VALUE
     scaled = _math(nodes, 'MULTIPLY', None, float(BINS))
     link(value.outputs["Attribute"], scaled.inputs[0])
-    step = _math(nodes, 'FLOOR')
-    link(scaled.outputs[0], step.inputs[0])
-    step = _clamped(nodes, link, step, 0, BINS - 1)
+    floor = _math(nodes, 'FLOOR')
+    link(scaled.outputs[0], floor.inputs[0])
+    step = _clamped(nodes, link, floor, 0, BINS - 1)
     instances = nodes.new("GeometryNodeGeometryToInstance")
+    where = _lay_out([inputs, time, rounded, clamp, number, prefix, join, frame_value, index, ramp, remove,
+                      value, scaled, floor, step], y=300)
+    where.update(_lay_out(stores, y=700))
     for k, mat in enumerate(materials):
         same = nodes.new("FunctionNodeCompare")
         same.data_type, same.operation = 'FLOAT', 'EQUAL'
@@ -238,12 +244,10 @@ def _node_group(name: str, first: int, last: int, materials: list, radius: float
         colour.inputs["Material"].default_value = mat
         link(points.outputs["Points"], colour.inputs["Geometry"])
         link(colour.outputs["Geometry"], instances.inputs["Geometry"])
-        for i, node in enumerate((same, points, colour)):
-            node.location = (1400 + 220 * i, -200 * k)
+        where.update({node: (1400 + 220 * i, -200 * k) for i, node in enumerate((same, points, colour))})
     link(instances.outputs[0], output.inputs[0])
-    _lay_out([inputs, time, rounded, clamp, number, prefix, join, frame_value, index, ramp, remove,
-              value, scaled], y=300)
-    instances.location, output.location = (2200, 0), (2420, 0)
+    where.update({instances: (2200, 0), output: (2420, 0)})
+    _place(nodes, where)
     return group
 
 
@@ -266,7 +270,17 @@ def _fill_ramp(color_ramp) -> None:
         element.color = (*rgb, 1.0)
 
 
-def _lay_out(nodes, y: float) -> None:
-    """Nodes left to right, so the group reads in the node editor."""
+def _lay_out(nodes, y: float) -> dict:
+    """Places for nodes left to right, so the group reads in the node editor."""
+    return {node: (-600 + 160 * i, y - (i % 2) * 160) for i, node in enumerate(nodes)}
+
+
+def _place(nodes, where: dict) -> None:
+    """Move nodes (a node → (x, y)) in one bulk write: one location at a time costs a node-tree update each."""
+    at = {node.name: xy for node, xy in where.items()}
+    locations = np.empty(2 * len(nodes), np.float32)
+    nodes.foreach_get("location", locations)
     for i, node in enumerate(nodes):
-        node.location = (-600 + 160 * i, y - (i % 2) * 160)
+        if node.name in at:
+            locations[2 * i:2 * i + 2] = at[node.name]
+    nodes.foreach_set("location", locations)

@@ -61,6 +61,20 @@ def test_quaternions_round_trip_and_stay_in_one_hemisphere():
     cont = rot.continuous_quaternions(path, previous=np.array([1.0, 0, 0, 0]))
     assert (np.sum(cont[1:] * cont[:-1], -1) > 0).all() and cont[0] @ [1, 0, 0, 0] > 0
 
+def test_quaternion_signs_follow_the_one_before_for_many_bones_at_once():
+    g = np.random.default_rng(5)
+    q = g.normal(size=(60, 7, 4))                                    # 60 frames of 7 bones, signs at random
+    previous = g.normal(size=(7, 4))
+    for before in (previous, None):
+        expected, prev = q.copy(), before
+        for t in range(len(q)):                                        # the rule, one frame at a time
+            if prev is not None:
+                expected[t][np.sum(expected[t] * prev, -1) < 0] *= -1
+            prev = expected[t]
+        assert np.array_equal(rot.continuous_quaternions(q, before), expected)
+    square = np.array([[1.0, 0, 0, 0], [0, 1.0, 0, 0], [-1.0, 0, 0, 0]])   # a right angle in the middle
+    assert np.array_equal(rot.continuous_quaternions(square), square)
+
 def test_axis_angles_change_smoothly():
     angles = np.linspace(-3, 3, 40)
     q = rot.matrix_to_quaternion(rot.axis_angle_matrix(np.broadcast_to([1.0, 0, 0], (40, 3)), angles))

@@ -79,6 +79,13 @@ def test_the_preview_colours_follow_the_frame_and_match_the_contact_maps(blender
     # before the forecast the preview holds its first frame, after it its last
     bpy.context.scene.frame_set(int(result.frames[-1]) + 20)
     assert np.abs(evaluated_preview(bpy, preview)["contact"] - shown[-1]).max() < 1e-6
+    # the node group is laid out left to right to be read in the node editor, as are the materials
+    group = preview.modifiers["Contact Map"].node_group
+    places = [tuple(node.location) for node in group.nodes]
+    assert len(set(places)) == len(places)
+    assert places[0] == (-600, 300) and tuple(group.nodes["Group Output"].location) == (2420, 0)
+    material = bpy.data.materials[f"{preview.name} 0.0-0.1"]
+    assert sorted(node.location.x for node in material.node_tree.nodes) == [-400, -180, 40]
 
 def test_the_preview_can_show_one_joints_contact_map(blender, walk):
     bpy = blender.bpy
