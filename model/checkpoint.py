@@ -94,7 +94,9 @@ def _read_header(path: Path, data: bytes) -> tuple[dict, CheckpointMeta, int]:
     """(tensor entries, metadata, header size) from the first bytes of a checkpoint file."""
     def fail(why: str) -> CheckpointError:
         return CheckpointError(f"checkpoint {path}: {why}")
-    if data[:2] == b"PK" or data[:1] == b"\x80":
+    # A safetensors file opens with its header's length (8 bytes, little-endian), then the header's "{":
+    # the length's first bytes may read as a pickle's or a zip's opening, the "{" never does.
+    if data[8:9] != b"{" and (data[:2] == b"PK" or data[:1] == b"\x80"):
         raise fail("is a pickle or torch.save file; Contact Forecast loads only its own "
                    ".safetensors checkpoints, which cannot run code. Re-export it with "
                    "model.checkpoint.save_checkpoint")
@@ -173,9 +175,9 @@ def _read_bytes(path: Path, limit: int | None = None) -> bytes:
 def read_meta(path: str | os.PathLike) -> CheckpointMeta:
     """Only the metadata (reads the header, needs no torch): for showing P, T, sigma… in a UI."""
     path = Path(path)
-    head = _read_bytes(path, 8)
-    if len(head) == 8 and head[:2] != b"PK" and head[:1] != b"\x80":
-        (n,) = struct.unpack("<Q", head)
+    head = _read_bytes(path, 9)
+    if head[8:9] == b"{":                          # a header follows its length: read that much
+        (n,) = struct.unpack("<Q", head[:8])
         head = _read_bytes(path, 8 + min(n, _MAX_HEADER))
     return _read_header(path, head)[1]
 

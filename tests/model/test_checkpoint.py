@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from model.checkpoint import CheckpointError, CheckpointMeta, read_checkpoint, read_meta, save_checkpoint
+from model.checkpoint import CheckpointError, CheckpointMeta, read_arrays, read_checkpoint, read_meta, save_checkpoint
 from model.contact import ContactSpec
 from model.contact_net import ContactNetConfig
 from model.forecaster import load_network
@@ -107,6 +107,24 @@ def test_a_malicious_pickle_is_refused_and_never_runs(tmp_path):
         with pytest.raises(CheckpointError, match="pickle"):
             read_checkpoint(p)
     assert not marker.exists()
+
+
+def test_a_header_whose_length_opens_like_a_pickle_or_a_zip_is_read(tmp_path):
+    """Before: a header of 0x..80 bytes (its length's first byte a pickle's opening) was refused as a
+    pickle; its length depends on the metadata, so a training run's temporary path decided it."""
+    p = tmp_path / "m.safetensors"
+
+    def save(k: int) -> int:                            # the header's length with a note of k characters
+        meta = CheckpointMeta(stage="motion", config={}, skeleton="smplx22", extra={"note": "x" * k})
+        save_checkpoint(p, {"w": np.arange(3, dtype=np.float32)}, meta)
+        return int.from_bytes(p.read_bytes()[:8], "little")
+
+    for opening, length in ((b"\x80", 0x180), (b"PK", 0x4B50)):
+        k = length - save(0)
+        assert save(k) == length and p.read_bytes().startswith(opening)
+        arrays, read = read_arrays(p)
+        assert np.array_equal(arrays["w"], [0, 1, 2]) and read.extra["note"] == "x" * k
+        assert read_meta(p).extra["note"] == "x" * k
 
 
 def test_a_newer_format_version_asks_for_an_update(tmp_path):
