@@ -28,9 +28,8 @@ from .baselines import ConstantVelocity, DampedConstantVelocity, ZeroVelocity
 from .checkpoint import WEIGHTS_DIR
 from .contact import ContactSpec, contact_maps, nearest_contact_points
 from .forecaster import Forecaster
+from .ground import FOOT_JOINTS, UNDERFOOT_RADIUS, UNDERFOOT_REACH, surface_beneath
 from .metrics import at_horizons, bootstrap_intervals, path_error, pose_error
-
-FOOT_JOINTS = ("left_ankle", "right_ankle", "left_foot", "right_foot")
 
 
 def _batches(dataset, batch_size):
@@ -38,17 +37,6 @@ def _batches(dataset, batch_size):
         items = [dataset[i] for i in range(s, min(s + batch_size, len(dataset)))]
         yield {k: np.stack([np.asarray(it[k]) for it in items]) for k in items[0]
                if isinstance(items[0][k], (np.ndarray, torch.Tensor))}
-
-
-def surface_height(points: np.ndarray, xy: np.ndarray, below: np.ndarray, radius: float = 0.05) -> np.ndarray:
-    """Height of the highest scene point within `radius` (horizontally) of each query and not above
-    `below` + 0.3 m (so a table top overhead is not the floor). points [N, 3]; xy [Q, 2]; below [Q].
-    NaN where no point is near."""
-    p, q = np.asarray(points[:, :2], np.float64), np.asarray(xy, np.float64)
-    d2 = (q * q).sum(1)[:, None] - 2.0 * q @ p.T + (p * p).sum(1)[None]      # [Q, N] squared distances
-    ok = (d2 < radius * radius) & (points[None, :, 2] < below[:, None] + 0.3)
-    z = np.where(ok, points[None, :, 2], -np.inf).max(axis=1)
-    return np.where(np.isfinite(z), z, np.nan)
 
 
 def plausibility(joints: np.ndarray, points: np.ndarray, skeleton, fps: float, truth: np.ndarray | None = None) -> dict:
@@ -64,7 +52,7 @@ def plausibility(joints: np.ndarray, points: np.ndarray, skeleton, fps: float, t
 
     def gaps_and_slides(x):
         flat = x.reshape(-1, 3)
-        gap = x[..., 2] - surface_height(points, flat[:, :2], flat[:, 2]).reshape(x.shape[:2])
+        gap = x[..., 2] - surface_beneath(flat, points, UNDERFOOT_RADIUS, UNDERFOOT_REACH).reshape(x.shape[:2])
         return gap, np.linalg.norm(x[1:, :, :2] - x[:-1, :, :2], axis=-1) * 1000
 
     x = joints[:, feet]                                                      # [T, F, 3]

@@ -32,6 +32,7 @@ from .checkpoint import (
     read_meta,
 )
 from .configs import ContactNetConfig
+from .ground import FOOT_JOINTS, stand_on_scene
 from .skeleton import Skeleton, bone_lengths, from_model_pose, get_skeleton, to_model_pose, with_bone_lengths
 
 
@@ -147,13 +148,14 @@ class Forecaster:
     intra-op threads, or numpy's BLAS threads: `engine.threads`); None leaves them as they are.
     keep_lengths: rebuild the forecast with the past's bone lengths (False: the network's own joints).
     pose_gain: None takes the motion checkpoint's (1.0 when it has none).
+    stand: raise the forecast body where a foot would be below the scene points (`ground.stand_on_scene`).
     """
 
     def __init__(self, contact_net, motion_net, meta: CheckpointMeta, device: str = "auto", seed: int = 0,
                  keep_lengths: bool = True, pose_gain: float | None = None, backend: str = "auto",
-                 threads: int | None = None):
+                 threads: int | None = None, stand: bool = True):
         self.meta = meta
-        self.keep_lengths = keep_lengths
+        self.keep_lengths, self.stand = keep_lengths, stand
         self.pose_gain = float(meta.extra.get("pose_gain", 1.0) if pose_gain is None else pose_gain)
         self.skeleton: Skeleton = get_skeleton(meta.skeleton)
         self.seed = seed
@@ -175,7 +177,7 @@ class Forecaster:
     @classmethod
     def from_files(cls, contact_path=None, motion_path=None, device: str = "auto", seed: int = 0,
                    skeleton: str | None = None, keep_lengths: bool = True, pose_gain: float | None = None,
-                   backend: str = "auto", threads: int | None = None) -> "Forecaster":
+                   backend: str = "auto", threads: int | None = None, stand: bool = True) -> "Forecaster":
         """Load both stages; None takes the weights shipped in model/weights/."""
         motion_path = Path(motion_path or DEFAULT_MOTION_WEIGHTS)
         if not motion_path.exists():
@@ -203,7 +205,7 @@ class Forecaster:
                         f"checkpoint {contact_path}: {key} = {getattr(cmeta, key)} does not match "
                         f"{motion_path} ({getattr(meta, key)}); use two checkpoints of one training run")
         out = cls(contact, motion, meta, device=device, seed=seed, keep_lengths=keep_lengths, pose_gain=pose_gain,
-                  backend=backend, threads=threads)
+                  backend=backend, threads=threads, stand=stand)
         out.files = {"motion": motion_path, "contact": contact_path}
         return out
 
@@ -272,7 +274,11 @@ class Forecaster:
         cont_world[..., :3] += origin[:, None, None] * cont_world[..., 3:]
         local = from_model_pose(y, sk.root).astype(np.float64)            # [B, T, J, 3]
         joints = finish_forecast(local, past_joints - origin[:, None, None], sk, self.pose_gain,
-                                 self.keep_lengths) + origin[:, None, None]
+                                 self.keep_lengths)
+        feet = [sk.index(j) for j in FOOT_JOINTS if j in sk.joints]
+        if self.stand and n and feet:
+            joints = stand_on_scene(joints, scene_points - origin[:, None], feet)
+        joints = joints + origin[:, None, None]
         return Forecast(joints=joints, contact_maps=maps, contact_points=cont_world,
                         timings=timings, warnings=warnings)
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import contacts
+from ...model.ground import surface_beneath
 
 GROUND_BAND = 0.35        # m: how far the surface a foot is pinned to may lie from the one it stood on
 BENEATH_RADIUS = 0.1      # m: the surface beneath a foot, horizontally
@@ -25,7 +25,7 @@ BENEATH_REACH = 0.25      # m: ... and at most this far above it (a table overhe
 
 def foot_surface(positions: np.ndarray, points: np.ndarray) -> np.ndarray:
     """The height of the scene beneath each foot position [K, 3] (NaN where there is none)."""
-    return contacts.surface_beneath(positions, points, BENEATH_RADIUS, BENEATH_REACH)
+    return surface_beneath(positions, points, BENEATH_RADIUS, BENEATH_REACH)
 
 
 def limb_pins(mode: str, positions: np.ndarray, flags: np.ndarray, contact_points: np.ndarray,

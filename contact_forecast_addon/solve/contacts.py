@@ -1,5 +1,6 @@
 """The contact cleanup (numpy only, armature space): feet and hands pinned to their predicted contact
-points by two-bone IK, and feet raised onto the scene where the rig's leg lengths would put them below it."""
+points by two-bone IK, and feet raised onto the scene where the rig's leg lengths would put them below it
+(how far: model/ground.py)."""
 from __future__ import annotations
 
 import numpy as np
@@ -79,50 +80,6 @@ def contact_pins(flags: np.ndarray, points: np.ndarray, ramp: int = 3, split: fl
             for k in range(min(ramp, e)):
                 weights[k] = (k + 1) / (ramp + 1)
     return weights, targets
-
-
-def surface_beneath(positions: np.ndarray, points: np.ndarray, radius: float, reach: float) -> np.ndarray:
-    """The height of the scene beneath each position [K, 3]: the highest of `points` [N, 3] within
-    `radius` horizontally and at most `reach` above it (a table overhead is not the floor); NaN where
-    there is none. Positions go in runs of BENEATH_RUN (a path's frames lie together), each against the
-    points inside its own box grown by `radius`, so a long path over a large scene costs what is near it."""
-    out = np.full(len(positions), np.nan)
-    if not len(points):
-        return out
-    for start in range(0, len(positions), BENEATH_RUN):
-        run = positions[start:start + BENEATH_RUN]
-        lo, hi = run[:, :2].min(axis=0) - radius, run[:, :2].max(axis=0) + radius
-        near = points[((points[:, :2] >= lo) & (points[:, :2] <= hi)).all(axis=1)]
-        if not len(near):
-            continue
-        d2 = ((run[:, None, :2] - near[None, :, :2]) ** 2).sum(-1)           # [run, near]
-        ok = (d2 <= radius * radius) & (near[None, :, 2] <= run[:, 2:3] + reach)
-        height = np.where(ok, near[None, :, 2], -np.inf).max(axis=1)
-        out[start:start + len(run)] = np.where(np.isfinite(height), height, np.nan)
-    return out
-
-
-BENEATH_RUN = 32
-
-
-def ground_lift(feet: np.ndarray, points: np.ndarray, radius: float, reach: float) -> np.ndarray:
-    """How far one foot must rise at each frame so that none of its joints is below the scene beneath it.
-
-    feet [K, F, 3]: the foot's joints (ankle, toe) per frame; points [N, 3] scene points; both in one
-    Z-up frame and unit. The surface beneath a joint is the highest point within `radius`
-    horizontally and at most `reach` above it (a table overhead is not the floor). Returns [K] >= 0,
-    spread over two frames each way and smoothed, so the lift eases in and out.
-    """
-    k_count, f_count = feet.shape[:2]
-    if not len(points):
-        return np.zeros(k_count)
-    flat = feet.reshape(-1, 3)
-    surface = surface_beneath(flat, points, radius, reach)
-    depth = np.where(np.isfinite(surface), surface - flat[:, 2], 0.0).reshape(k_count, f_count)
-    lift = np.clip(depth, 0.0, None).max(axis=1)
-    padded = np.pad(lift, 2, mode="edge")
-    spread = np.lib.stride_tricks.sliding_window_view(padded, 5).max(axis=1)
-    return np.maximum(np.convolve(np.pad(spread, 2, mode="edge"), np.ones(5) / 5, mode="valid"), lift)
 
 
 def apply_contact_ik(plan: DrivePlan, rotations: dict[int, np.ndarray], pose: np.ndarray,

@@ -7,11 +7,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ...model.ground import ground_lift
 from ..errors import ForecastError
 from ..rig.frame_rate import resample_forecast, resample_nearest
 from . import bones, rigify
 from .contact_modes import foot_surface, limb_pins
-from .contacts import apply_contact_ik, contact_pins, ground_lift
+from .contacts import apply_contact_ik, contact_pins
 
 
 @dataclass

@@ -46,7 +46,7 @@ ALLOWED_IN_ZIP = (
     r"contact_forecast_addon/(rig|read|solve|write|blender_data|environment|ui|cli)/[a-z_]+\.py",
     r"contact_forecast_addon/rig/presets/[a-z_]+\.json",
     r"model/(__init__|skeleton|contact|dct|layers|pointops|pvcnn|contact_net|motion_net|forecaster|checkpoint)\.py",
-    r"model/(configs|torch_backend|extend)\.py", r"model/engine/[a-z_]+\.py",
+    r"model/(configs|torch_backend|extend|ground)\.py", r"model/engine/[a-z_]+\.py",
     r"model/weights/[a-z_]+\.safetensors", r"model/weights/MODEL_CARD\.md",
 )
 
@@ -56,7 +56,8 @@ def test_built_zip_holds_only_what_the_addon_runs(extension_zip):
     assert sorted(n for n in names if not any(re.fullmatch(p, n) for p in ALLOWED_IN_ZIP)) == []
     for required in ("blender_manifest.toml", "__init__.py", "LICENSE", "contact_forecast_addon/__init__.py",
                      "contact_forecast_addon/api.py", "contact_forecast_addon/rig/presets/smplx.json",
-                     "model/forecaster.py", "model/engine/contact_net.py", "model/weights/motion_lite.safetensors"):
+                     "model/forecaster.py", "model/ground.py", "model/engine/contact_net.py",
+                     "model/weights/motion_lite.safetensors"):
         assert required in names
     assert not [n for n in names if n.startswith(("model/world/", "model/data/", "contact_forecast_addon/dev/"))]
 

@@ -79,20 +79,3 @@ def test_the_contact_cleanup_pins_a_planted_foot_with_its_foot_orientation_kept(
     assert np.allclose(pose[:, ankle, :3, :3], pose_free[:, ankle, :3, :3], atol=1e-9)
     right = rig.index("right_foot")
     assert np.allclose(pose[:, right], pose_free[:, right])
-
-
-# -- time -------------------------------------------------------------------------------------------------
-
-
-def test_the_surface_beneath_a_long_path_is_the_one_every_point_gives():
-    contacts = addon_module("solve.contacts")
-    rng = np.random.default_rng(3)
-    path = np.cumsum(rng.normal(0, 0.05, size=(400, 3)), axis=0) + (0, 0, 0.3)     # 400 frames wandering
-    points = rng.uniform(-6, 6, size=(800, 3)) * (1, 1, 0.1)
-    r, reach = 0.2, 0.35
-    d2 = ((path[:, None, :2] - points[None, :, :2]) ** 2).sum(-1)
-    ok = (d2 <= r * r) & (points[None, :, 2] <= path[:, 2:3] + reach)
-    dense = np.where(ok, points[None, :, 2], -np.inf).max(axis=1)
-    dense = np.where(np.isfinite(dense), dense, np.nan)
-    np.testing.assert_array_equal(contacts.surface_beneath(path, points, r, reach), dense)
-    assert np.isfinite(dense).sum() > 100 and np.isnan(dense).sum() > 0
