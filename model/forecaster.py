@@ -54,12 +54,36 @@ def with_pose_gain(joints: np.ndarray, last: np.ndarray, gain: float, root: int)
     return (joints[:, :, root:root + 1] + held[:, None] + gain * (local - held[:, None])).astype(joints.dtype)
 
 
+STILL_SPEED = 0.4     # m/s: below this speed over the last third of a second, the path is damped
+
+
+def with_still_path(joints: np.ndarray, past_joints: np.ndarray, root: int, fps: float,
+                    still_speed: float) -> np.ndarray:
+    """joints [B, T, J, 3] with the path over the ground moved only speed / still_speed of the way
+    from the last observed root to the network's, where the past's root (past_joints [B, P, J, 3])
+    moved slower than `still_speed` (m/s, horizontally) over its last third of a second.
+
+    A network trained on walking people forecasts a person standing in place walking off; on both
+    validation worlds (the CMU validation split and a synthetic world of other scenes) most people
+    seen standing stay where they stand for the next two seconds (model/weights/MODEL_CARD.md)."""
+    span = max(1, min(past_joints.shape[1] - 1, round(fps / 3)))
+    speed = np.linalg.norm(past_joints[:, -1, root, :2] - past_joints[:, -1 - span, root, :2], axis=-1) * fps / span
+    keep = np.clip(speed / still_speed, 0.0, 1.0)                                       # [B]
+    out = np.array(joints, copy=True)
+    moved = joints[:, :, root:root + 1, :2] - past_joints[:, -1, None, None, root, :2]  # [B, T, 1, 2]
+    out[..., :2] -= ((1.0 - keep)[:, None, None, None] * moved).astype(out.dtype)
+    return out
+
+
 def finish_forecast(joints: np.ndarray, past_joints: np.ndarray, skeleton: Skeleton, gain: float = 1.0,
-                    keep_lengths: bool = True) -> np.ndarray:
+                    keep_lengths: bool = True, still_speed: float = 0.0, fps: float = 30.0) -> np.ndarray:
     """The network's joints [B, T, J, 3] as the forecaster gives them: the pose gain from the last of
-    past_joints [B, P, J, 3] (`with_pose_gain`), then the past's median bone lengths."""
+    past_joints [B, P, J, 3] (`with_pose_gain`), the path of a body seen standing damped
+    (`with_still_path`; still_speed 0: not), then the past's median bone lengths."""
     if gain != 1.0:
         joints = with_pose_gain(joints, past_joints[:, -1], gain, skeleton.root)
+    if still_speed > 0:
+        joints = with_still_path(joints, past_joints, skeleton.root, fps, still_speed)
     if keep_lengths:
         lengths = np.median(bone_lengths(past_joints, skeleton), axis=1)          # [B, J-1]
         joints = with_bone_lengths(joints, lengths[:, None], skeleton).astype(np.float32)
@@ -149,13 +173,15 @@ class Forecaster:
     keep_lengths: rebuild the forecast with the past's bone lengths (False: the network's own joints).
     pose_gain: None takes the motion checkpoint's (1.0 when it has none).
     stand: raise the forecast body where a foot would be below the scene points (`ground.stand_on_scene`).
+    still_speed: damp the path of a body seen standing (`with_still_path`); None: STILL_SPEED, 0: off.
     """
 
     def __init__(self, contact_net, motion_net, meta: CheckpointMeta, device: str = "auto", seed: int = 0,
                  keep_lengths: bool = True, pose_gain: float | None = None, backend: str = "auto",
-                 threads: int | None = None, stand: bool = True):
+                 threads: int | None = None, stand: bool = True, still_speed: float | None = None):
         self.meta = meta
         self.keep_lengths, self.stand = keep_lengths, stand
+        self.still_speed = STILL_SPEED if still_speed is None else float(still_speed)
         self.pose_gain = float(meta.extra.get("pose_gain", 1.0) if pose_gain is None else pose_gain)
         self.skeleton: Skeleton = get_skeleton(meta.skeleton)
         self.seed = seed
@@ -177,7 +203,8 @@ class Forecaster:
     @classmethod
     def from_files(cls, contact_path=None, motion_path=None, device: str = "auto", seed: int = 0,
                    skeleton: str | None = None, keep_lengths: bool = True, pose_gain: float | None = None,
-                   backend: str = "auto", threads: int | None = None, stand: bool = True) -> "Forecaster":
+                   backend: str = "auto", threads: int | None = None, stand: bool = True,
+                   still_speed: float | None = None) -> "Forecaster":
         """Load both stages; None takes the weights shipped in model/weights/."""
         motion_path = Path(motion_path or DEFAULT_MOTION_WEIGHTS)
         if not motion_path.exists():
@@ -205,7 +232,7 @@ class Forecaster:
                         f"checkpoint {contact_path}: {key} = {getattr(cmeta, key)} does not match "
                         f"{motion_path} ({getattr(meta, key)}); use two checkpoints of one training run")
         out = cls(contact, motion, meta, device=device, seed=seed, keep_lengths=keep_lengths, pose_gain=pose_gain,
-                  backend=backend, threads=threads, stand=stand)
+                  backend=backend, threads=threads, stand=stand, still_speed=still_speed)
         out.files = {"motion": motion_path, "contact": contact_path}
         return out
 
@@ -274,7 +301,7 @@ class Forecaster:
         cont_world[..., :3] += origin[:, None, None] * cont_world[..., 3:]
         local = from_model_pose(y, sk.root).astype(np.float64)            # [B, T, J, 3]
         joints = finish_forecast(local, past_joints - origin[:, None, None], sk, self.pose_gain,
-                                 self.keep_lengths)
+                                 self.keep_lengths, self.still_speed, meta.fps)
         feet = [sk.index(j) for j in FOOT_JOINTS if j in sk.joints]
         if self.stand and n and feet:
             joints = stand_on_scene(joints, scene_points - origin[:, None], feet)

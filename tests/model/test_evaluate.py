@@ -161,4 +161,4 @@ def test_other_checkpoints_and_the_networks_own_lengths_are_scored_beside_the_sh
     # The same weights as the shipped ablation: the same forecast.
     assert res["run_b"]["path"] == res["model_without_contacts"]["path"]
     assert res["run_b"]["pose"] == res["model_without_contacts"]["pose"]
-    assert res["model_network_lengths"]["path"] == res["model"]["path"]       # lengths change the pose only
+    assert res["model_network_lengths"]["path"] == pytest.approx(res["model"]["path"], rel=1e-9)  # the pose only

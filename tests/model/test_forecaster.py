@@ -178,3 +178,20 @@ def test_weights_full_of_nan_are_refused_naming_their_file(tmp_path, nets, stage
     with pytest.raises(ValueError, match=rf"the {stage} network \(.*{'c' if stage == 'contact' else 'm'}"
                                          rf"\.safetensors\) gave NaN or infinite values"):
         f.forecast(past, pts)
+
+
+def test_a_body_seen_standing_keeps_its_place_and_a_walker_its_path():
+    from model.forecaster import STILL_SPEED, with_still_path
+    root, fps = SMPLX22.root, 30.0
+    rng = np.random.default_rng(2)
+    body = rng.normal(0, 0.3, size=(22, 3))
+    frames = np.arange(30)[:, None, None]
+    speeds = np.array([0.0, 0.5 * STILL_SPEED, 2.0 * STILL_SPEED])            # m/s along +x in the past
+    past = np.stack([body[None] + frames * np.array([v / fps, 0, 0]) for v in speeds])    # [3, 30, 22, 3]
+    walk = past[:, -1:] + (np.arange(1, 61)[:, None, None] * np.array([1.2 / fps, 0.3 / fps, -0.001]))[None]
+    out = with_still_path(walk, past, root, fps, STILL_SPEED)
+    moved, went = out[:, :, root] - past[:, -1:, root], walk[:, :, root] - past[:, -1:, root]
+    assert np.allclose(moved[0, :, :2], 0) and np.allclose(moved[0, :, 2], went[0, :, 2])   # in place, same height
+    assert np.allclose(moved[1], went[1] * (0.5, 0.5, 1.0))                               # half the way
+    assert np.array_equal(out[2], walk[2])                                                # a walker: its own path
+    assert np.allclose(out - out[:, :, root:root + 1], walk - walk[:, :, root:root + 1])   # the pose as it was
