@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from model.baselines import ZeroVelocity
-from model.calibrate import pose_gain_errors, write_pose_gain
+from model.calibrate import pose_gain_errors, still_speed_errors, write_pose_gain
 from model.checkpoint import CheckpointMeta, save_checkpoint
 from model.data.sequence_io import MotionSequence
 from model.data.windows import WindowDataset
@@ -76,3 +76,19 @@ def test_the_gains_are_scored_on_windows_stored_in_the_checkpoint_and_used(motio
     plain = Forecaster.from_files(None, motion, device="cpu", pose_gain=1.0)
     b = plain.forecast_batch(past, np.zeros((1, 1, 3))).joints
     assert not np.allclose(a, b, atol=1e-4) and np.allclose(a[:, :, 0], b[:, :, 0], atol=1e-5)
+
+
+def test_the_still_speeds_are_scored_on_the_networks_own_path(motion):
+    """A body standing (its walk slowed to nothing): damping puts its forecast root where it stands;
+    the walker at 1 m/s is faster than every speed scored and keeps the network's path."""
+    walker = walking_sequence(frames=150)
+    standing = MotionSequence(joints=np.repeat(walker.joints[:1], 150, axis=0), scene_points=walker.scene_points,
+                              skeleton="smplx22", fps=30.0, scene_id="s", name="standing")
+    model = Forecaster.from_files(None, motion, device="cpu", keep_lengths=False, pose_gain=1.0, stand=False,
+                                  still_speed=0.0)
+    moving = still_speed_errors(model, WindowDataset([walker], num_points=256, stride=10), speeds=(0.0, 0.4, 0.8))
+    assert moving[0.4] == moving[0.0] and moving[0.8] == moving[0.0]
+    still = still_speed_errors(model, WindowDataset([standing], num_points=256, stride=10), speeds=(0.0, 0.4))
+    assert still[0.4] < still[0.0]                                 # the root kept in place over the ground
+    with pytest.raises(ValueError, match="without its own"):
+        still_speed_errors(Forecaster.from_files(None, motion, device="cpu"), WindowDataset([walker], num_points=256))
