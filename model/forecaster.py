@@ -46,15 +46,27 @@ class Forecast:
     warnings: list = field(default_factory=list)   # sentences for the user
 
 
-def with_pose_gain(joints: np.ndarray, last: np.ndarray, gain: float, root: int) -> np.ndarray:
-    """joints [B, T, J, 3] with each frame's root-relative pose moved from the last observed one
-    (last [B, J, 3]) by `gain` of the way to its own; the root path as it is."""
+def with_pose_gain(joints: np.ndarray, last: np.ndarray, gain, root: int) -> np.ndarray:
+    """joints [B, T, J, 3] with each frame's root-relative pose and root height moved from the last
+    observed ones (last [B, J, 3]) by `gain` (one, or one per forecast [B]) of the way to its own (a pose
+    held keeps its height: on the validation worlds a held pose under the network's falling root put
+    feet through the floor); the root's path over the ground as it is."""
+    gain = np.reshape(np.asarray(gain, np.float64), (-1, 1, 1, 1))
     held = last - last[:, root:root + 1]
     local = joints - joints[:, :, root:root + 1]
-    return (joints[:, :, root:root + 1] + held[:, None] + gain * (local - held[:, None])).astype(joints.dtype)
+    base = np.array(joints[:, :, root:root + 1], np.float64)
+    base[..., 2] = last[:, None, root:root + 1, 2] + gain[..., 0] * (base[..., 2] - last[:, None, root:root + 1, 2])
+    return (base + held[:, None] + gain * (local - held[:, None])).astype(joints.dtype)
 
 
 STILL_SPEED = 0.4     # m/s: below this speed over the last third of a second, the path is damped
+POSE_SPEED = 0.6      # m/s: below this speed the pose goes speed / POSE_SPEED of the way to the network's
+
+
+def past_speed(past_joints: np.ndarray, root: int, fps: float) -> np.ndarray:
+    """The root's speed over the ground (m/s) over the last third of a second of past_joints [B, P, J, 3]: [B]."""
+    span = max(1, min(past_joints.shape[1] - 1, round(fps / 3)))
+    return np.linalg.norm(past_joints[:, -1, root, :2] - past_joints[:, -1 - span, root, :2], axis=-1) * fps / span
 
 
 def with_still_path(joints: np.ndarray, past_joints: np.ndarray, root: int, fps: float,
@@ -66,9 +78,7 @@ def with_still_path(joints: np.ndarray, past_joints: np.ndarray, root: int, fps:
     A network trained on walking people forecasts a person standing in place walking off; on both
     validation worlds (the CMU validation split and a synthetic world of other scenes) most people
     seen standing stay where they stand for the next two seconds (model/weights/MODEL_CARD.md)."""
-    span = max(1, min(past_joints.shape[1] - 1, round(fps / 3)))
-    speed = np.linalg.norm(past_joints[:, -1, root, :2] - past_joints[:, -1 - span, root, :2], axis=-1) * fps / span
-    keep = np.clip(speed / still_speed, 0.0, 1.0)                                       # [B]
+    keep = np.clip(past_speed(past_joints, root, fps) / still_speed, 0.0, 1.0)          # [B]
     out = np.array(joints, copy=True)
     moved = joints[:, :, root:root + 1, :2] - past_joints[:, -1, None, None, root, :2]  # [B, T, 1, 2]
     out[..., :2] -= ((1.0 - keep)[:, None, None, None] * moved).astype(out.dtype)
@@ -76,11 +86,18 @@ def with_still_path(joints: np.ndarray, past_joints: np.ndarray, root: int, fps:
 
 
 def finish_forecast(joints: np.ndarray, past_joints: np.ndarray, skeleton: Skeleton, gain: float = 1.0,
-                    keep_lengths: bool = True, still_speed: float = 0.0, fps: float = 30.0) -> np.ndarray:
+                    keep_lengths: bool = True, still_speed: float = 0.0, fps: float = 30.0,
+                    pose_speed: float = 0.0) -> np.ndarray:
     """The network's joints [B, T, J, 3] as the forecaster gives them: the pose gain from the last of
-    past_joints [B, P, J, 3] (`with_pose_gain`), the path of a body seen standing damped
-    (`with_still_path`; still_speed 0: not), then the past's median bone lengths."""
-    if gain != 1.0:
+    past_joints [B, P, J, 3] (`with_pose_gain`: `gain`, or with pose_speed > 0 each forecast's
+    min(1, speed / pose_speed), `past_speed`), the path of a body seen standing damped
+    (`with_still_path`; still_speed 0: not), then the past's median bone lengths.
+
+    The speed's gain: on both validation worlds the network's pose was worth little for a person seen
+    standing (best held) and most of all for a person walking fast (model/weights/MODEL_CARD.md)."""
+    if pose_speed > 0:
+        gain = np.clip(past_speed(past_joints, skeleton.root, fps) / pose_speed, 0.0, 1.0)
+    if np.any(np.asarray(gain) != 1.0):
         joints = with_pose_gain(joints, past_joints[:, -1], gain, skeleton.root)
     if still_speed > 0:
         joints = with_still_path(joints, past_joints, skeleton.root, fps, still_speed)
@@ -174,14 +191,18 @@ class Forecaster:
     pose_gain: None takes the motion checkpoint's (1.0 when it has none).
     stand: raise the forecast body where a foot would be below the scene points (`ground.stand_on_scene`).
     still_speed: damp the path of a body seen standing (`with_still_path`); None: STILL_SPEED, 0: off.
+    pose_speed: the pose gain from the speed seen (`finish_forecast`); None: POSE_SPEED, 0: the
+    checkpoint's one pose gain instead.
     """
 
     def __init__(self, contact_net, motion_net, meta: CheckpointMeta, device: str = "auto", seed: int = 0,
                  keep_lengths: bool = True, pose_gain: float | None = None, backend: str = "auto",
-                 threads: int | None = None, stand: bool = True, still_speed: float | None = None):
+                 threads: int | None = None, stand: bool = True, still_speed: float | None = None,
+                 pose_speed: float | None = None):
         self.meta = meta
         self.keep_lengths, self.stand = keep_lengths, stand
         self.still_speed = STILL_SPEED if still_speed is None else float(still_speed)
+        self.pose_speed = POSE_SPEED if pose_speed is None else float(pose_speed)
         self.pose_gain = float(meta.extra.get("pose_gain", 1.0) if pose_gain is None else pose_gain)
         self.skeleton: Skeleton = get_skeleton(meta.skeleton)
         self.seed = seed
@@ -204,7 +225,7 @@ class Forecaster:
     def from_files(cls, contact_path=None, motion_path=None, device: str = "auto", seed: int = 0,
                    skeleton: str | None = None, keep_lengths: bool = True, pose_gain: float | None = None,
                    backend: str = "auto", threads: int | None = None, stand: bool = True,
-                   still_speed: float | None = None) -> "Forecaster":
+                   still_speed: float | None = None, pose_speed: float | None = None) -> "Forecaster":
         """Load both stages; None takes the weights shipped in model/weights/."""
         motion_path = Path(motion_path or DEFAULT_MOTION_WEIGHTS)
         if not motion_path.exists():
@@ -232,7 +253,7 @@ class Forecaster:
                         f"checkpoint {contact_path}: {key} = {getattr(cmeta, key)} does not match "
                         f"{motion_path} ({getattr(meta, key)}); use two checkpoints of one training run")
         out = cls(contact, motion, meta, device=device, seed=seed, keep_lengths=keep_lengths, pose_gain=pose_gain,
-                  backend=backend, threads=threads, stand=stand, still_speed=still_speed)
+                  backend=backend, threads=threads, stand=stand, still_speed=still_speed, pose_speed=pose_speed)
         out.files = {"motion": motion_path, "contact": contact_path}
         return out
 
@@ -301,10 +322,11 @@ class Forecaster:
         cont_world[..., :3] += origin[:, None, None] * cont_world[..., 3:]
         local = from_model_pose(y, sk.root).astype(np.float64)            # [B, T, J, 3]
         joints = finish_forecast(local, past_joints - origin[:, None, None], sk, self.pose_gain,
-                                 self.keep_lengths, self.still_speed, meta.fps)
+                                 self.keep_lengths, self.still_speed, meta.fps, self.pose_speed)
         feet = [sk.index(j) for j in FOOT_JOINTS if j in sk.joints]
         if self.stand and n and feet:
-            joints = stand_on_scene(joints, scene_points - origin[:, None], feet)
+            floors = (past_joints[:, -1, feet, 2] - origin[:, None, 2]).min(axis=1)    # the feet last seen
+            joints = stand_on_scene(joints, scene_points - origin[:, None], feet, floors=floors)
         joints = joints + origin[:, None, None]
         return Forecast(joints=joints, contact_maps=maps, contact_points=cont_world,
                         timings=timings, warnings=warnings)

@@ -38,19 +38,22 @@ def surface_beneath(positions: np.ndarray, points: np.ndarray, radius: float, re
     return out
 
 
-def ground_lift(feet: np.ndarray, points: np.ndarray, radius: float, reach: float) -> np.ndarray:
+def ground_lift(feet: np.ndarray, points: np.ndarray, radius: float, reach: float,
+                floor: float | None = None) -> np.ndarray:
     """How far a foot must rise at each frame so that none of its joints is below the scene beneath it.
 
     feet [K, F, 3]: the foot's joints (ankle, toe) per frame; points [N, 3] scene points; both in one
     Z-up frame and unit. The surface beneath a joint is the highest point within `radius`
-    horizontally and at most `reach` above it (a table overhead is not the floor). Returns [K] >= 0,
-    spread over two frames each way and smoothed, so the lift eases in and out.
+    horizontally and at most `reach` above it, or above `floor` where that is higher (a table
+    overhead is not the floor; a foot sunk deep under the floor it stood on still finds that floor).
+    Returns [K] >= 0, spread over two frames each way and smoothed, so the lift eases in and out.
     """
     k_count, f_count = feet.shape[:2]
     if not len(points):
         return np.zeros(k_count)
     flat = feet.reshape(-1, 3)
-    surface = surface_beneath(flat, points, radius, reach)
+    probe = flat if floor is None else np.c_[flat[:, :2], np.maximum(flat[:, 2], floor)]
+    surface = surface_beneath(probe, points, radius, reach)
     depth = np.where(np.isfinite(surface), surface - flat[:, 2], 0.0).reshape(k_count, f_count)
     lift = np.clip(depth, 0.0, None).max(axis=1)
     padded = np.pad(lift, 2, mode="edge")
@@ -59,15 +62,17 @@ def ground_lift(feet: np.ndarray, points: np.ndarray, radius: float, reach: floa
 
 
 def stand_on_scene(joints: np.ndarray, points: np.ndarray, feet: list[int], radius: float = UNDERFOOT_RADIUS,
-                   reach: float = UNDERFOOT_REACH) -> np.ndarray:
+                   reach: float = UNDERFOOT_REACH, floors: np.ndarray | None = None) -> np.ndarray:
     """joints [B, T, J, 3] raised at each frame by how far its lowest foot joint (`feet`, indices) is
     below the scene beneath it (`ground_lift` of all of them together); points [B, N, 3], the same
     frame and metres. A frame with no foot below the scene keeps its height. One pass: a body raised
     is not raised again onto a surface that has come within reach (on the validation worlds, a second
     and third pass raised bodies onto step tops their feet were inside and lengthened the path).
-    The default surface is the one `model.evaluate` measures depth against."""
+    The default surface is the one `model.evaluate` measures depth against. floors [B]: the height of
+    the lowest foot joint at the last observed frame, from which the reach also counts (`ground_lift`).
+    """
     out = np.array(joints, copy=True)
     for b in range(len(out)):
-        lift = ground_lift(out[b][:, feet], points[b], radius, reach)
+        lift = ground_lift(out[b][:, feet], points[b], radius, reach, None if floors is None else float(floors[b]))
         out[b, :, :, 2] += lift[:, None].astype(out.dtype)
     return out

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from model.baselines import ZeroVelocity
-from model.calibrate import pose_gain_errors, still_speed_errors, write_pose_gain
+from model.calibrate import pose_gain_errors, pose_speed_errors, still_speed_errors, write_pose_gain
 from model.checkpoint import CheckpointMeta, save_checkpoint
 from model.data.sequence_io import MotionSequence
 from model.data.windows import WindowDataset
@@ -47,7 +47,8 @@ def test_a_gain_of_zero_holds_the_last_pose_and_one_keeps_the_forecast():
     g = np.random.default_rng(0)
     joints, last = g.normal(size=(2, 5, 22, 3)), g.normal(size=(2, 22, 3))
     held = with_pose_gain(joints, last, 0.0, 0)
-    assert np.allclose(held[:, :, 0], joints[:, :, 0])
+    assert np.allclose(held[:, :, 0, :2], joints[:, :, 0, :2])                  # the path over the ground kept
+    assert np.allclose(held[:, :, 0, 2], last[:, None, 0, 2])                   # the height held with the pose
     assert np.allclose(held - held[:, :, :1], (last - last[:, :1])[:, None])
     assert np.allclose(with_pose_gain(joints, last, 1.0, 0), joints)
     half = with_pose_gain(joints, last, 0.5, 0)
@@ -56,7 +57,8 @@ def test_a_gain_of_zero_holds_the_last_pose_and_one_keeps_the_forecast():
 
 def test_the_gains_are_scored_on_windows_stored_in_the_checkpoint_and_used(motion):
     windows = WindowDataset([walking_sequence(frames=150)], num_points=256, stride=10)
-    model = Forecaster.from_files(None, motion, device="cpu", keep_lengths=False, pose_gain=1.0)
+    model = Forecaster.from_files(None, motion, device="cpu", keep_lengths=False, pose_gain=1.0, pose_speed=0,
+                                  still_speed=0)
     table = pose_gain_errors(model, windows, gains=(0.0, 0.5, 1.0))
     # Gain 0 is zero velocity's pose: the last pose held.
     zv = ZeroVelocity(SMPLX22)
@@ -69,13 +71,13 @@ def test_the_gains_are_scored_on_windows_stored_in_the_checkpoint_and_used(motio
         pose_gain_errors(Forecaster.from_files(None, motion, device="cpu"), windows)
 
     write_pose_gain(motion, 0.5, table, "walker:val")
-    again = Forecaster.from_files(None, motion, device="cpu")
+    again = Forecaster.from_files(None, motion, device="cpu", pose_speed=0)
     assert again.pose_gain == 0.5 and again.meta.extra["pose_gain_table"]["0.5"] == pytest.approx(table[0.5])
     past = j[:1, :30]
     a = again.forecast_batch(past, np.zeros((1, 1, 3))).joints
-    plain = Forecaster.from_files(None, motion, device="cpu", pose_gain=1.0)
+    plain = Forecaster.from_files(None, motion, device="cpu", pose_gain=1.0, pose_speed=0)
     b = plain.forecast_batch(past, np.zeros((1, 1, 3))).joints
-    assert not np.allclose(a, b, atol=1e-4) and np.allclose(a[:, :, 0], b[:, :, 0], atol=1e-5)
+    assert not np.allclose(a, b, atol=1e-4) and np.allclose(a[:, :, 0, :2], b[:, :, 0, :2], atol=1e-5)
 
 
 def test_the_still_speeds_are_scored_on_the_networks_own_path(motion):
@@ -85,10 +87,17 @@ def test_the_still_speeds_are_scored_on_the_networks_own_path(motion):
     standing = MotionSequence(joints=np.repeat(walker.joints[:1], 150, axis=0), scene_points=walker.scene_points,
                               skeleton="smplx22", fps=30.0, scene_id="s", name="standing")
     model = Forecaster.from_files(None, motion, device="cpu", keep_lengths=False, pose_gain=1.0, stand=False,
-                                  still_speed=0.0)
+                                  still_speed=0.0, pose_speed=0.0)
     moving = still_speed_errors(model, WindowDataset([walker], num_points=256, stride=10), speeds=(0.0, 0.4, 0.8))
     assert moving[0.4] == moving[0.0] and moving[0.8] == moving[0.0]
     still = still_speed_errors(model, WindowDataset([standing], num_points=256, stride=10), speeds=(0.0, 0.4))
     assert still[0.4] < still[0.0]                                 # the root kept in place over the ground
     with pytest.raises(ValueError, match="without its own"):
         still_speed_errors(Forecaster.from_files(None, motion, device="cpu"), WindowDataset([walker], num_points=256))
+    # The pose gain from the speed: a body standing keeps its pose (no pose error: it never changes),
+    # the walker at 1 m/s, faster than the speed, gets the network's pose as a gain of 1 gives it.
+    held = pose_speed_errors(model, WindowDataset([standing], num_points=256, stride=10), speeds=(0.0, 0.6))
+    assert held[0.6] < 1e-3 < held[0.0]
+    walked = pose_speed_errors(model, WindowDataset([walker], num_points=256, stride=10), speeds=(0.6,))
+    gain_one = pose_gain_errors(model, WindowDataset([walker], num_points=256, stride=10), gains=(1.0,))
+    assert walked[0.6] == pytest.approx(gain_one[1.0], abs=1e-6)

@@ -195,3 +195,22 @@ def test_a_body_seen_standing_keeps_its_place_and_a_walker_its_path():
     assert np.allclose(moved[1], went[1] * (0.5, 0.5, 1.0))                               # half the way
     assert np.array_equal(out[2], walk[2])                                                # a walker: its own path
     assert np.allclose(out - out[:, :, root:root + 1], walk - walk[:, :, root:root + 1])   # the pose as it was
+
+
+def test_the_pose_gain_grows_with_the_speed_seen():
+    from model.forecaster import POSE_SPEED, finish_forecast
+    root, fps = SMPLX22.root, 30.0
+    rng = np.random.default_rng(4)
+    body = rng.normal(0, 0.3, size=(22, 3))
+    frames = np.arange(30)[:, None, None]
+    speeds = np.array([0.0, 0.5 * POSE_SPEED, 2.0 * POSE_SPEED])
+    past = np.stack([body[None] + frames * np.array([v / fps, 0, 0]) for v in speeds])
+    net = past[:, -1:] + rng.normal(0, 0.05, size=(3, 60, 22, 3))                 # the network's other poses
+    out = finish_forecast(net, past, SMPLX22, 0.5, keep_lengths=False, fps=fps, pose_speed=POSE_SPEED)
+    local = lambda x: x - x[..., root:root + 1, :]                                # noqa: E731
+    held = local(past[:, -1])[:, None]
+    assert np.allclose(local(out[0]), held[0])                                    # standing: the pose held
+    assert np.allclose(local(out[1]), held[1] + 0.5 * (local(net[1]) - held[1]))  # half the way
+    assert np.allclose(out[2], net[2])                                            # fast: the network's own
+    assert np.allclose(out[..., root, :2], net[..., root, :2])                    # the path over the ground
+    assert np.allclose(out[0, :, root, 2], past[0, -1, root, 2])                  # a pose held keeps its height

@@ -70,8 +70,19 @@ def test_the_shipped_forecast_stands_on_a_floor_the_past_sank_into():
     raw = Forecaster.from_files(stand=False).forecast(past, points).joints
     stood = Forecaster.from_files().forecast(past, points).joints
     under = surface_beneath(raw[:, FEET].reshape(-1, 3), points, 0.05, 0.3).reshape(-1, len(FEET))
-    assert (np.nan_to_num(under - raw[:, FEET, 2]) > 0.01).any(axis=1).mean() > 0.3   # raw: often deep
+    assert (np.nan_to_num(under - raw[:, FEET, 2]) > 0.01).any(axis=1).mean() > 0.1   # raw: often deep
     under = surface_beneath(stood[:, FEET].reshape(-1, 3), points, 0.05, 0.3).reshape(-1, len(FEET))
     assert (np.nan_to_num(under - stood[:, FEET, 2]) > 0.01).sum() == 0
     root = SMPLX22.root
     assert np.allclose(stood - stood[:, root:root + 1], raw - raw[:, root:root + 1], atol=1e-6)
+
+
+def test_feet_sunk_past_the_reach_find_the_floor_the_body_last_stood_on():
+    joints = _sinking_walk()
+    joints[40:, :, 2] -= 0.4                                     # 40 cm more: the floor is out of reach above
+    floor = _floor(0.0)[None]
+    assert stand_on_scene(joints[None], floor, FEET)[0][50:, FEET, 2].max() < -0.3     # not found
+    stood = stand_on_scene(joints[None], floor, FEET, floors=np.array([0.0]))[0]      # the feet were on z = 0
+    assert stood[:, FEET, 2].min() > -1e-9
+    table = _floor(0.5)[None]                                    # a table top above the floor stood on: not it
+    assert np.array_equal(stand_on_scene(joints[None], table, FEET, floors=np.array([0.0]))[0], joints)
