@@ -33,7 +33,16 @@ from .checkpoint import (
 )
 from .configs import ContactNetConfig
 from .ground import FOOT_JOINTS, stand_on_scene
-from .skeleton import Skeleton, bone_lengths, from_model_pose, get_skeleton, to_model_pose, with_bone_lengths
+from .skeleton import (
+    Skeleton,
+    bone_lengths,
+    from_model_pose,
+    get_skeleton,
+    mirror_contacts,
+    mirror_joints,
+    to_model_pose,
+    with_bone_lengths,
+)
 
 
 @dataclass
@@ -193,13 +202,16 @@ class Forecaster:
     still_speed: damp the path of a body seen standing (`with_still_path`); None: STILL_SPEED, 0: off.
     pose_speed: the pose gain from the speed seen (`finish_forecast`); None: POSE_SPEED, 0: the
     checkpoint's one pose gain instead.
+    mirror: the motion forecast is the mean of the network's forecast and its forecast of the mirrored
+    body (left and right swapped, `skeleton.mirror_joints`, with its contact points), mirrored back.
     """
 
     def __init__(self, contact_net, motion_net, meta: CheckpointMeta, device: str = "auto", seed: int = 0,
                  keep_lengths: bool = True, pose_gain: float | None = None, backend: str = "auto",
                  threads: int | None = None, stand: bool = True, still_speed: float | None = None,
-                 pose_speed: float | None = None):
+                 pose_speed: float | None = None, mirror: bool = True):
         self.meta = meta
+        self.mirror = mirror
         self.keep_lengths, self.stand = keep_lengths, stand
         self.still_speed = STILL_SPEED if still_speed is None else float(still_speed)
         self.pose_speed = POSE_SPEED if pose_speed is None else float(pose_speed)
@@ -225,7 +237,8 @@ class Forecaster:
     def from_files(cls, contact_path=None, motion_path=None, device: str = "auto", seed: int = 0,
                    skeleton: str | None = None, keep_lengths: bool = True, pose_gain: float | None = None,
                    backend: str = "auto", threads: int | None = None, stand: bool = True,
-                   still_speed: float | None = None, pose_speed: float | None = None) -> "Forecaster":
+                   still_speed: float | None = None, pose_speed: float | None = None,
+                   mirror: bool = True) -> "Forecaster":
         """Load both stages; None takes the weights shipped in model/weights/."""
         motion_path = Path(motion_path or DEFAULT_MOTION_WEIGHTS)
         if not motion_path.exists():
@@ -253,7 +266,8 @@ class Forecaster:
                         f"checkpoint {contact_path}: {key} = {getattr(cmeta, key)} does not match "
                         f"{motion_path} ({getattr(meta, key)}); use two checkpoints of one training run")
         out = cls(contact, motion, meta, device=device, seed=seed, keep_lengths=keep_lengths, pose_gain=pose_gain,
-                  backend=backend, threads=threads, stand=stand, still_speed=still_speed, pose_speed=pose_speed)
+                  backend=backend, threads=threads, stand=stand, still_speed=still_speed, pose_speed=pose_speed,
+                  mirror=mirror)
         out.files = {"motion": motion_path, "contact": contact_path}
         return out
 
@@ -317,10 +331,14 @@ class Forecaster:
         t2 = time.perf_counter()
         y = self.runner.motion(pose, cont)
         self._require_finite(y, "motion")
+        local = from_model_pose(y, sk.root).astype(np.float64)            # [B, T, J, 3]
+        if self.mirror:
+            seen = self.runner.motion(to_model_pose(mirror_joints(past, sk), sk.root), mirror_contacts(cont, sk))
+            self._require_finite(seen, "motion")
+            local = 0.5 * (local + mirror_joints(from_model_pose(seen, sk.root).astype(np.float64), sk))
         timings["motion_net"] = time.perf_counter() - t2
         cont_world = cont.astype(np.float64)
         cont_world[..., :3] += origin[:, None, None] * cont_world[..., 3:]
-        local = from_model_pose(y, sk.root).astype(np.float64)            # [B, T, J, 3]
         joints = finish_forecast(local, past_joints - origin[:, None, None], sk, self.pose_gain,
                                  self.keep_lengths, self.still_speed, meta.fps, self.pose_speed)
         feet = [sk.index(j) for j in FOOT_JOINTS if j in sk.joints]

@@ -34,6 +34,14 @@ class Skeleton:
         return tuple(pairs)
 
     @property
+    def mirror_order(self) -> np.ndarray:
+        """Joint indices [J] with every left joint and its right one swapped."""
+        order = np.arange(self.num_joints)
+        for a, b in self.left_right_pairs:
+            order[a], order[b] = b, a
+        return order
+
+    @property
     def bones(self) -> tuple[tuple[int, int], ...]:
         """(parent, child) pairs for every non-root joint."""
         return tuple((p, c) for c, p in enumerate(self.parents) if p >= 0)
@@ -94,6 +102,19 @@ def from_model_pose(pose, root: int):
     j = pose.reshape(*pose.shape[:-1], pose.shape[-1] // 3, 3)
     out = j + j[..., root:root + 1, :]
     out[..., root, :] = j[..., root, :]
+    return out
+
+
+def mirror_joints(joints: np.ndarray, skeleton: Skeleton) -> np.ndarray:
+    """[..., J, 3] reflected in the x-z plane with left and right swapped: a body, mirrored."""
+    joints = np.asarray(joints)
+    return joints[..., skeleton.mirror_order, :] * np.array((1.0, -1.0, 1.0), dtype=joints.dtype)
+
+
+def mirror_contacts(contacts: np.ndarray, skeleton: Skeleton) -> np.ndarray:
+    """Contact points [..., J, 4] (xyz, flag) of a body mirrored by `mirror_joints`: each follows its joint."""
+    out = np.array(np.asarray(contacts)[..., skeleton.mirror_order, :])
+    out[..., 1] *= -1
     return out
 
 

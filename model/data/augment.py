@@ -22,7 +22,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..skeleton import Skeleton, bone_lengths, with_bone_lengths
+from ..skeleton import Skeleton, bone_lengths, mirror_contacts, mirror_joints, with_bone_lengths
 from .sequence_io import MotionSequence
 
 UPPER = ("spine", "neck", "head", "collar", "clavicle", "shoulder", "elbow", "wrist")
@@ -80,22 +80,9 @@ class BodyChange:
         """Contact points [T, J, 4] (xyz, flag; window frame) changed: each follows its joint."""
         out = np.array(contacts, float)
         if self.mirror:
-            out = out[:, _swap(skeleton)]
-            out[..., 1] *= -1
+            out = mirror_contacts(out, skeleton)
         out[..., :3] = np.where(out[..., 3:] > 0.5, out[..., :3] * self.scale, 0.0)
         return out
-
-
-def _swap(skeleton: Skeleton) -> np.ndarray:
-    order = np.arange(skeleton.num_joints)
-    for a, b in skeleton.left_right_pairs:
-        order[a], order[b] = b, a
-    return order
-
-
-def mirror_joints(joints: np.ndarray, skeleton: Skeleton) -> np.ndarray:
-    """[..., J, 3] reflected in the x-z plane with left and right swapped: a body, mirrored."""
-    return np.asarray(joints)[..., _swap(skeleton), :] * (1.0, -1.0, 1.0)
 
 
 def _leg_chain(skeleton: Skeleton, hip: int) -> list[int]:

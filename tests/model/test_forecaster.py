@@ -214,3 +214,22 @@ def test_the_pose_gain_grows_with_the_speed_seen():
     assert np.allclose(out[2], net[2])                                            # fast: the network's own
     assert np.allclose(out[..., root, :2], net[..., root, :2])                    # the path over the ground
     assert np.allclose(out[0, :, root, 2], past[0, -1, root, 2])                  # a pose held keeps its height
+
+
+def test_a_mirrored_body_is_forecast_mirrored(nets):
+    """With `mirror` the motion forecast is the mean of the network's forecasts of the body and of its mirror
+    image, so a body mirrored (left and right swapped, y -> -y) gets the forecast mirrored; a network alone
+    does not forecast so (the test fails without it)."""
+    from model.skeleton import mirror_contacts, mirror_joints
+    past, pts = _inputs(3)
+    given = np.zeros((60, 22, 4), np.float32)
+    given[:, SMPLX22.index("left_wrist")] = np.append(pts[5], 1.0)              # one hand on a point
+    flip = np.array([1.0, -1.0, 1.0], np.float32)
+    errors = {}
+    for mirror in (True, False):
+        model = Forecaster(nets[0], nets[1], _meta(nets[1].config), device="cpu", mirror=mirror)
+        seen = model.forecast(past, pts, future_contacts=given).joints
+        mirrored = model.forecast(mirror_joints(past, SMPLX22), pts * flip,
+                                  future_contacts=mirror_contacts(given, SMPLX22)).joints
+        errors[mirror] = np.abs(mirror_joints(mirrored, SMPLX22) - seen).max()
+    assert errors[True] < 1e-5 and errors[False] > 1e-3

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from model.data.augment import Augment, BodyChange, is_locomotion, mirror_joints, time_scaled
+from model.data.augment import Augment, BodyChange, is_locomotion, time_scaled
 from model.data.motion_windows import MotionWindows
 from model.data.windows import WindowDataset
-from model.skeleton import SMPLX22, bone_lengths
+from model.skeleton import SMPLX22, bone_lengths, mirror_joints
 
 J = SMPLX22.index
 LEGS = [k for k, (_, c) in enumerate(SMPLX22.bones) if any(s in SMPLX22.joints[c] for s in ("knee", "ankle", "foot"))]
