@@ -187,10 +187,12 @@ def evaluate(dataset, methods: dict, skeleton, batch_size: int = 8, tags: tuple[
     return res
 
 
-def methods_of(weights: Path, seed: int = 0, network_lengths: bool = False) -> tuple[Forecaster, dict]:
+def methods_of(weights: Path, seed: int = 0, network_lengths: bool = False,
+               without_mirror: bool = False) -> tuple[Forecaster, dict]:
     """The shipped networks (with predicted and with true contacts, the w/o-contact ablation when its
     file is there) and the three baselines, as evaluate()'s methods; network_lengths adds the model
-    without keeping the past's bone lengths (`Forecaster.keep_lengths`)."""
+    without keeping the past's bone lengths (`Forecaster.keep_lengths`), without_mirror the model from
+    the network's forecast alone (`Forecaster.mirror`)."""
     model = Forecaster.from_files(weights / "contact_lite.safetensors", weights / "motion_lite.safetensors",
                                   device="cpu", seed=seed)
     methods = {
@@ -204,6 +206,9 @@ def methods_of(weights: Path, seed: int = 0, network_lengths: bool = False) -> t
     if network_lengths:
         raw = Forecaster(model.contact_net, model.motion_net, model.meta, device="cpu", seed=seed, keep_lengths=False)
         methods["model_network_lengths"] = lambda p, s, g: raw.forecast_batch(p, s)
+    if without_mirror:
+        one_way = Forecaster(model.contact_net, model.motion_net, model.meta, device="cpu", seed=seed, mirror=False)
+        methods["model_without_mirror"] = lambda p, s, g: one_way.forecast_batch(p, s)
     sk, contact = model.skeleton, model.meta.contact
     for b in (ZeroVelocity(sk, contact=contact), ConstantVelocity(sk, contact=contact),
               DampedConstantVelocity(sk, contact=contact)):
@@ -251,12 +256,14 @@ def main(argv=None) -> None:
                          "named by its folder; repeat it for several")
     ap.add_argument("--network-lengths", action="store_true", help="also score the model with the network's "
                     "own bone lengths (not the past's)")
+    ap.add_argument("--without-mirror", action="store_true", help="also score the model from the network's "
+                    "forecast alone (not its mean with the forecast of the mirrored body)")
     a = ap.parse_args(argv)
     if not a.data:
         ap.error("give at least one --data folder")
     if a.threads:
         torch.set_num_threads(a.threads)
-    model, methods = methods_of(Path(a.weights), a.seed, a.network_lengths)
+    model, methods = methods_of(Path(a.weights), a.seed, a.network_lengths, a.without_mirror)
     for spec in a.motion:
         motion, _, contact = spec.partition(":")
         extra = Forecaster.from_files(contact or None, motion, device="cpu", seed=a.seed)

@@ -148,16 +148,18 @@ def test_evaluate_writes_every_table_for_every_method(weights, tmp_path, capsys)
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
 
 
-def test_other_checkpoints_and_the_networks_own_lengths_are_scored_beside_the_shipped_ones(weights, tmp_path):
+def test_other_checkpoints_the_networks_own_lengths_and_no_mirror_are_scored_beside_the_shipped_ones(weights,
+                                                                                                     tmp_path):
     run = tmp_path / "run_b"
     run.mkdir()
     (run / "motion_nocontact.safetensors").write_bytes(
         (weights / "weights" / "motion_nocontact_lite.safetensors").read_bytes())
     evaluate.main(["--data", str(weights / "data"), "--weights", str(weights / "weights"), "--out", str(tmp_path),
                    "--max-windows", "4", "--threads", "1", "--no-progress", "--network-lengths",
-                   "--motion", str(run / "motion_nocontact.safetensors")])
+                   "--without-mirror", "--motion", str(run / "motion_nocontact.safetensors")])
     res = json.loads((tmp_path / "evaluation.json").read_text())["sets"]["data test"]["overall"]
-    assert {"run_b", "model_network_lengths"} <= set(res)
+    assert {"run_b", "model_network_lengths", "model_without_mirror"} <= set(res)
+    assert res["model_without_mirror"]["path"] != res["model"]["path"]
     # The same weights as the shipped ablation: the same forecast.
     assert res["run_b"]["path"] == res["model_without_contacts"]["path"]
     assert res["run_b"]["pose"] == res["model_without_contacts"]["pose"]
