@@ -329,15 +329,13 @@ class Forecaster:
             maps, cont = self.runner.contacts(pose, past, pts, self._top_up(pts), meta.sigma, self.eps, timings)
             self._require_finite(maps, "contact")
         t2 = time.perf_counter()
-        if self.mirror:                   # the body and its mirror image in one batch
-            y = self.runner.motion(np.concatenate([pose, to_model_pose(mirror_joints(past, sk), sk.root)]),
-                                   np.concatenate([cont, mirror_contacts(cont, sk)]))
-        else:
-            y = self.runner.motion(pose, cont)
+        y = self.runner.motion(pose, cont)
         self._require_finite(y, "motion")
-        local = from_model_pose(y, sk.root).astype(np.float64)            # [B or 2B, T, J, 3]
+        local = from_model_pose(y, sk.root).astype(np.float64)            # [B, T, J, 3]
         if self.mirror:
-            local = 0.5 * (local[:b] + mirror_joints(local[b:], sk))
+            seen = self.runner.motion(to_model_pose(mirror_joints(past, sk), sk.root), mirror_contacts(cont, sk))
+            self._require_finite(seen, "motion")
+            local = 0.5 * (local + mirror_joints(from_model_pose(seen, sk.root).astype(np.float64), sk))
         timings["motion_net"] = time.perf_counter() - t2
         cont_world = cont.astype(np.float64)
         cont_world[..., :3] += origin[:, None, None] * cont_world[..., 3:]
