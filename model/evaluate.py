@@ -28,7 +28,7 @@ from .baselines import ConstantVelocity, DampedConstantVelocity, ZeroVelocity
 from .checkpoint import WEIGHTS_DIR
 from .contact import ContactSpec, contact_maps, nearest_contact_points
 from .forecaster import Forecaster
-from .ground import FOOT_JOINTS, UNDERFOOT_RADIUS, UNDERFOOT_REACH, surface_beneath
+from .ground import UNDERFOOT_RADIUS, UNDERFOOT_REACH, foot_indices, surface_beneath
 from .metrics import at_horizons, bootstrap_intervals, path_error, pose_error
 
 
@@ -48,7 +48,7 @@ def plausibility(joints: np.ndarray, points: np.ndarray, skeleton, fps: float, t
     foot also moved less than 1 cm. Depth is how far a foot joint is below the surface beneath it (mm,
     0 when above); a frame is "deep" when any foot joint is more than 1 cm below.
     """
-    feet = [skeleton.index(n) for n in FOOT_JOINTS if n in skeleton.joints]
+    feet = foot_indices(skeleton)
 
     def gaps_and_slides(x):
         flat = x.reshape(-1, 3)

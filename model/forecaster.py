@@ -32,7 +32,7 @@ from .checkpoint import (
     read_meta,
 )
 from .configs import ContactNetConfig
-from .ground import FOOT_JOINTS, stand_on_scene
+from .ground import foot_indices, stand_on_scene
 from .skeleton import (
     Skeleton,
     bone_lengths,
@@ -217,6 +217,7 @@ class Forecaster:
         self.pose_speed = POSE_SPEED if pose_speed is None else float(pose_speed)
         self.pose_gain = float(meta.extra.get("pose_gain", 1.0) if pose_gain is None else pose_gain)
         self.skeleton: Skeleton = get_skeleton(meta.skeleton)
+        self.feet = foot_indices(self.skeleton)
         self.seed = seed
         self.threads = threads
         if motion_net.config.use_contact and contact_net is None:
@@ -312,7 +313,8 @@ class Forecaster:
         timings, warnings = {}, []
         b, n = past_joints.shape[0], scene_points.shape[1]
         origin = past_joints[:, -1, sk.root].copy()                       # [B, 3] float64
-        past = (past_joints - origin[:, None, None]).astype(np.float32)
+        past64, points64 = past_joints - origin[:, None, None], scene_points - origin[:, None]
+        past = past64.astype(np.float32)
         pose = to_model_pose(past, sk.root)
         empty_maps = np.zeros((b, meta.future, sk.num_joints, n), np.float32)
         if future_contacts is not None:
@@ -325,7 +327,7 @@ class Forecaster:
                                 "forecast without contacts")
             cont, maps = np.zeros((b, meta.future, sk.num_joints, 4), np.float32), empty_maps
         else:
-            pts = (scene_points - origin[:, None]).astype(np.float32)
+            pts = points64.astype(np.float32)
             maps, cont = self.runner.contacts(pose, past, pts, self._top_up(pts), meta.sigma, self.eps, timings)
             self._require_finite(maps, "contact")
         t2 = time.perf_counter()
@@ -339,12 +341,11 @@ class Forecaster:
         timings["motion_net"] = time.perf_counter() - t2
         cont_world = cont.astype(np.float64)
         cont_world[..., :3] += origin[:, None, None] * cont_world[..., 3:]
-        joints = finish_forecast(local, past_joints - origin[:, None, None], sk, self.pose_gain,
+        joints = finish_forecast(local, past64, sk, self.pose_gain,
                                  self.keep_lengths, self.still_speed, meta.fps, self.pose_speed)
-        feet = [sk.index(j) for j in FOOT_JOINTS if j in sk.joints]
-        if self.stand and n and feet:
-            floors = (past_joints[:, -1, feet, 2] - origin[:, None, 2]).min(axis=1)    # the feet last seen
-            joints = stand_on_scene(joints, scene_points - origin[:, None], feet, floors=floors)
+        if self.stand and n and self.feet:
+            floors = past64[:, -1, self.feet, 2].min(axis=1)                          # the feet last seen
+            joints = stand_on_scene(joints, points64, self.feet, floors=floors)
         joints = joints + origin[:, None, None]
         return Forecast(joints=joints, contact_maps=maps, contact_points=cont_world,
                         timings=timings, warnings=warnings)

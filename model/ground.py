@@ -17,6 +17,11 @@ UNDERFOOT_RADIUS = 0.05      # m: the scene points under a foot joint, horizonta
 UNDERFOOT_REACH = 0.3        # m: ... at most this far above it (a table top overhead is not the floor)
 
 
+def foot_indices(skeleton) -> list[int]:
+    """The indices of the skeleton's FOOT_JOINTS (those it has)."""
+    return [skeleton.index(j) for j in FOOT_JOINTS if j in skeleton.joints]
+
+
 def surface_beneath(positions: np.ndarray, points: np.ndarray, radius: float, reach: float) -> np.ndarray:
     """The height of the scene beneath each position [K, 3]: the highest of `points` [N, 3] within
     `radius` horizontally and at most `reach` above it (a table overhead is not the floor); NaN where
