@@ -148,3 +148,25 @@ def motion_loss(y: torch.Tensor, root_path: torch.Tensor, target: torch.Tensor,
         loss = loss + weights[2] * l_cont
     losses["loss"] = loss
     return losses
+
+
+def start_as_ablation(net: MotionNet, ablation: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """A state dict for the contact network `net` that forecasts exactly what the w/o-contact network
+    with the tensors `ablation` forecasts, whatever the contacts: every shared weight copied, the
+    columns that read the contact code (root MLP) and the contacts (pose decoder) zero, the contact
+    encoder as `net` has it. Training then opens the zero columns only as far as contacts pay."""
+    own = net.state_dict()
+    if not net.config.use_contact:
+        raise ValueError("start_as_ablation builds a network with contacts from one without")
+    if "cont_enc.weight" in ablation:
+        raise ValueError("these tensors are of a network with contacts, not of the w/o-contact ablation")
+    state = {}
+    for name, value in own.items():
+        if name.startswith(("cont_enc.", "cont_gru.")):
+            state[name] = value.clone()
+        elif name in ("g_w1.0.weight", "out_enc.weight"):
+            old = ablation[name]
+            state[name] = torch.cat([old, old.new_zeros(old.shape[0], value.shape[1] - old.shape[1])], dim=1)
+        else:
+            state[name] = ablation[name].clone()
+    return state

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import shlex
 import sys
 import time
 from dataclasses import asdict
@@ -31,7 +32,7 @@ from .data.motion_windows import MotionWindows
 from .data.sequence_io import file_digest, load_split
 from .data.windows import WindowDataset
 from .distributed import Distributed, convert_batchnorm
-from .motion_net import MotionNet, MotionNetConfig, motion_loss
+from .motion_net import MotionNet, MotionNetConfig, motion_loss, start_as_ablation
 from .optim import linear_decay, make_optimizer
 from .skeleton import to_model_pose
 
@@ -60,7 +61,8 @@ def parse_args(argv=None):
     ap.add_argument("--contact-weights", help="stage 2 with --contacts mix: the stage-1 checkpoint")
     ap.add_argument("--mix-fraction", type=float, default=0.5,
                     help="stage 2 with --contacts mix: the fraction of windows given stage 1's contact points")
-    ap.add_argument("--init", help="start from the weights of this checkpoint of the same stage (fine-tuning)")
+    ap.add_argument("--init", help="start from the weights of this checkpoint of the same stage (fine-tuning); "
+                    "a w/o-contact one for a stage-2 run with contacts: it starts as that network")
     ap.add_argument("--peak-weight", type=float, default=0.0,
                     help="stage 1: weight of the per-joint peak term of the contact loss (0: eq. 7 alone)")
     ap.add_argument("--motion-distance", choices=["square", "l2"], default="square",
@@ -152,11 +154,16 @@ def recipe(args) -> dict:
     return {k: list(v) if isinstance(v, tuple) else v for k in RECIPE for v in [getattr(args, k)]}
 
 
+def command_line() -> str:
+    """How this run was started, as one would type it in the repository (no path of this machine)."""
+    return "python -m model.train " + shlex.join(sys.argv[1:])
+
+
 def checkpoint_meta(args, cfg, skeleton, epoch, steps, contact: ContactSpec) -> CheckpointMeta:
     return CheckpointMeta(stage=args.stage, config=cfg.to_dict(), skeleton=skeleton.name,
                           past=cfg.past, future=cfg.future, num_points=args.num_points, **asdict(contact),
                           extra={"epoch": epoch, "steps": steps, "config_name": args.config,
-                                 "data": "+".join(Path(d).name for d in args.data), "command": " ".join(sys.argv),
+                                 "data": "+".join(Path(d).name for d in args.data), "command": command_line(),
                                  "recipe": recipe(args)})
 
 
@@ -252,6 +259,9 @@ def main(argv=None) -> None:
         tensors, init_meta = read_checkpoint(args.init)
         if init_meta.stage != args.stage:
             sys.exit(f"--init {args.init} is a {init_meta.stage} checkpoint; this run trains the {args.stage} stage")
+        if cfg.use_contact and init_meta.config.get("use_contact") is False:
+            # from the w/o-contact ablation: the network starts as it, contacts read by zero weights
+            tensors = start_as_ablation(net, tensors)
         load_state(net, tensors, args.init)
     net.to(d.device)
     if d.world > 1:

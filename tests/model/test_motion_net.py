@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import torch
 
-from model.motion_net import MotionNet, MotionNetConfig, motion_loss
+from model.motion_net import MotionNet, MotionNetConfig, motion_loss, start_as_ablation
 from model.skeleton import to_model_pose
 
 
@@ -129,3 +129,27 @@ def test_checkpoints_from_before_the_canonical_frame_keep_the_world_frame():
     assert cfg["canonical"] is True
     del cfg["canonical"], cfg["hips"]
     assert MotionNetConfig.from_dict(cfg).canonical is False
+
+
+def test_a_contact_network_started_as_the_ablation_forecasts_as_it_whatever_the_contacts():
+    torch.manual_seed(0)
+    cfg = MotionNetConfig.lite()
+    cfg.use_contact = False
+    ablation = MotionNet(cfg)
+    for p in ablation.parameters():        # away from the near-zero start, so a wrong column shows
+        p.data += 0.05 * torch.randn_like(p)
+    net = MotionNet(MotionNetConfig.lite())
+    net.load_state_dict(start_as_ablation(net, ablation.state_dict()))
+    joints = torch.randn(3, 30, 22, 3).cumsum(1) * 0.02
+    pose = to_model_pose(joints, 0)
+    cont = torch.rand(3, 60, 22, 4)
+    with torch.no_grad():
+        want = ablation.eval()(pose)
+        for contacts in (cont, torch.zeros_like(cont)):
+            got = net.eval()(pose, contacts)
+            assert all(torch.allclose(g, w, atol=1e-4) for g, w in zip(got, want))   # float32 rounding
+        # a plain contact network of the same seed does not
+        other = MotionNet(MotionNetConfig.lite()).eval()(pose, cont)
+        assert not torch.allclose(other[1], want[1], atol=1e-3)
+    with pytest.raises(ValueError, match="not of the w/o-contact"):
+        start_as_ablation(net, net.state_dict())

@@ -179,3 +179,19 @@ def test_shares_and_speed_copies_shape_what_training_reads(data, tmp_path):
                         "--share", "1,1", "--stage", "motion"], cwd=REPO, capture_output=True, text=True, timeout=120,
                        env=dict(os.environ, PYTHONPATH=str(REPO)))
     assert r.returncode != 0 and "2 shares for 1 --data folders" in r.stderr
+
+
+def test_stage_two_with_contacts_can_start_as_the_ablation(data, tmp_path):
+    _train(data, tmp_path, "--stage", "motion", "--no-contact", "--epochs", "1", "--batch-size", "4",
+           "--max-steps", "2")
+    _train(data, tmp_path / "from", "--stage", "motion", "--epochs", "1", "--batch-size", "4", "--max-steps", "1",
+           "--init", str(tmp_path / "motion_nocontact.safetensors"), "--lr", "1e-7")
+    ablation, _ = read_checkpoint(tmp_path / "motion_nocontact.safetensors")
+    tuned, meta = read_checkpoint(tmp_path / "from" / "motion.safetensors")
+    assert meta.config["use_contact"] is True
+    # the run's command as typed in the repository, no path of this machine
+    assert meta.extra["command"].startswith("python -m model.train --data ") and str(REPO) not in meta.extra["command"]
+    old = ablation["g_w1.0.weight"].shape[1]
+    assert torch.allclose(tuned["g_w1.0.weight"][:, :old], ablation["g_w1.0.weight"], atol=1e-5)
+    assert float(tuned["g_w1.0.weight"][:, old:].abs().max()) < 1e-5      # the contact code's columns
+    assert torch.allclose(tuned["x_gru.weight_hh_l0"], ablation["x_gru.weight_hh_l0"], atol=1e-5)
