@@ -76,14 +76,16 @@ batch: $(STAMP)
 # four scenes of the same 26 minutes, 58 % of it one salsa couple; the synthetic world alone teaches its
 # own walk), with body changes (mirror, scale, proportions) and locomotion at 0.85x and 1.15x speed.
 # Stage 1 (eq. 7) in the facing frame, then 150 steps more with the peak term at the true contact
-# point; stage 2 (its loss on the distance itself) on a mix of 80 % stage-1 and 20 % true contact
-# points (its items found once on both cores, runs/lite/motion_windows.pt) and its w/o-contact
-# ablation with the identical recipe, side by side, one thread each; then each one's pose gain chosen on the CMU
+# point; stage 2 (its loss on the distance itself): first 9 epochs without contacts, then from there 8
+# epochs more (lr 3e-4) twice, side by side, one thread each: with contacts, on a mix of 80 % stage-1
+# and 20 % true contact points (its items found once on both cores, runs/lite/motion_windows.pt), the
+# network starting as the one without (model/motion_net.py, start_as_ablation), and without, the
+# w/o-contact ablation with the identical recipe and steps; then each one's pose gain chosen on the CMU
 # validation split (model/calibrate.py). Every stage resumes from its last checkpoint, so running
-# `make train` again continues it; runs/lite/wall.txt gets each stage's wall time. The shipped weights
-# come from one uninterrupted run here (2 cores): 126 min in all; stage 1 37 min, the peak term 11 min,
-# stage-1 contact points of stage 2's 15,871 windows 56 min on both cores, stage 2 and the ablation side
-# by side 23 min, the pose gains 1 min (model/weights/MODEL_CARD.md).
+# `make train` again continues it; runs/lite/wall.txt gets each stage's wall time. Wall time on this
+# 2-core CPU (model/weights/MODEL_CARD.md): stage 1 37 min, the peak term 11 min, stage-1 contact points
+# of stage 2's 15,871 windows 56 min on both cores (one uninterrupted run of the recipe before), stage 2
+# without contacts 10 min, the two runs on from it 10 min, the pose gains 1 min: about 125 min.
 DATA ?= data/synthetic
 CMU ?= ../shared/data/cmu
 REAL ?= data/cmu
@@ -92,7 +94,9 @@ FITTED ?= data/cmu_fitted
 MIX := --data $(DATA) --data $(FITTED) --share 0.5,0.5 --speed-copies 0.85,1.15
 TRAIN := $(PY) -m model.train --config lite --num-points 2048 --resume --no-progress $(MIX)
 STAGE1 := --stage contact --facing --batch-size 8 --stride 10 --epochs 1 --epoch-windows 4800 --threads 2
-STAGE2 := --stage motion --batch-size 64 --stride 30 --epochs 9 --threads 1 --motion-distance l2
+STAGE2 := --stage motion --batch-size 64 --stride 30 --epochs 9 --motion-distance l2
+TUNE := --stage motion --batch-size 64 --stride 30 --epochs 8 --lr 3e-4 --threads 1 --motion-distance l2
+BASE := $(RUN)/base/motion_nocontact.safetensors
 MIXED := --contacts mix --mix-fraction 0.8 --contact-weights $(RUN)/peak/contact.safetensors
 CALIBRATE := $(PY) -m model.calibrate --data $(REAL):val:10 --threads 2
 train: $(STAMP) $(FITTED)/index.json $(REAL)/index.json
@@ -103,13 +107,16 @@ train: $(STAMP) $(FITTED)/index.json $(REAL)/index.json
 	t=$$(date +%s); $(TRAIN) --out $(RUN)/peak $(STAGE1) --max-steps 150 --init $(RUN)/contact.safetensors \
 	  --peak-weight 0.01 --peak-at true --lr 2e-4 && \
 	  echo "== stage 1, peak term: $$(( $$(date +%s) - t )) s" | tee -a $(RUN)/wall.txt
-	t=$$(date +%s); $(TRAIN) --out $(RUN) $(STAGE2) $(MIXED) --prepare-only --threads 2 && \
+	t=$$(date +%s); $(TRAIN) --out $(RUN) $(TUNE) $(MIXED) --prepare-only --threads 2 && \
 	  echo "== stage 2, stage-1 contact points of its windows: $$(( $$(date +%s) - t )) s" | tee -a $(RUN)/wall.txt
+	t=$$(date +%s); $(TRAIN) --out $(RUN)/base $(STAGE2) --no-contact --threads 2 && \
+	  echo "== stage 2 without contacts, the start of both: $$(( $$(date +%s) - t )) s" | tee -a $(RUN)/wall.txt
 	t=$$(date +%s); export PYTHONUNBUFFERED=1; \
-	$(TRAIN) --out $(RUN) $(STAGE2) $(MIXED) > $(RUN)/motion.out 2>&1 & \
-	$(TRAIN) --out $(RUN) $(STAGE2) --no-contact > $(RUN)/motion_nocontact.out 2>&1; \
+	$(TRAIN) --out $(RUN) $(TUNE) $(MIXED) --init $(BASE) > $(RUN)/motion.out 2>&1 & \
+	$(TRAIN) --out $(RUN) $(TUNE) --no-contact --init $(BASE) > $(RUN)/motion_nocontact.out 2>&1; \
 	s=$$?; wait $$! || s=1; cat $(RUN)/motion.out $(RUN)/motion_nocontact.out; \
-	echo "== stage 2 (motion and w/o-contact side by side): $$(( $$(date +%s) - t )) s" | tee -a $(RUN)/wall.txt; exit $$s
+	echo "== stage 2 on from there, with contacts and without, side by side: $$(( $$(date +%s) - t )) s" \
+	  | tee -a $(RUN)/wall.txt; exit $$s
 	t=$$(date +%s); $(CALIBRATE) --motion $(RUN)/motion.safetensors --contact $(RUN)/peak/contact.safetensors && \
 	$(CALIBRATE) --motion $(RUN)/motion_nocontact.safetensors && \
 	  echo "== pose gains (model/calibrate.py): $$(( $$(date +%s) - t )) s" | tee -a $(RUN)/wall.txt

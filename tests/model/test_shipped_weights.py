@@ -18,6 +18,8 @@ def test_the_shipped_weights_fit_the_budget_and_say_what_they_are():
     for path, stage in ((DEFAULT_CONTACT_WEIGHTS, "contact"), (DEFAULT_MOTION_WEIGHTS, "motion")):
         meta = read_meta(path)
         assert (meta.stage, meta.skeleton, meta.past, meta.future, meta.num_points) == (stage, "smplx22", 30, 60, 2048)
+    for path in files:      # each says how make train made it, as typed in the repository
+        assert read_meta(path).extra["command"].startswith("python -m model.train --config lite "), path.name
 
 
 @pytest.fixture(scope="module")
