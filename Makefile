@@ -85,7 +85,7 @@ batch: $(STAMP)
 # `make train` again continues it; runs/lite/wall.txt gets each stage's wall time. Wall time on this
 # 2-core CPU (model/weights/MODEL_CARD.md): stage 1 37 min, the peak term 11 min, stage-1 contact points
 # of stage 2's 15,871 windows 56 min on both cores (one uninterrupted run of the recipe before), stage 2
-# without contacts 10 min, the two runs on from it 10 min, the pose gains 1 min: about 125 min.
+# without contacts 8 min, the two runs on from it 11 min, the pose gains under 1 min: about 122 min.
 DATA ?= data/synthetic
 CMU ?= ../shared/data/cmu
 REAL ?= data/cmu
