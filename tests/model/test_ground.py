@@ -59,11 +59,11 @@ def test_a_surface_overhead_or_no_points_at_all_raise_nothing():
 
 
 def test_the_shipped_forecast_stands_on_a_floor_the_past_sank_into():
-    """The demo's walk with its feet 6 cm into the floor (a capture on a floor set too high): the raw
-    forecast keeps them there, the forecast the user gets has them on it."""
+    """The demo's walk 10 cm lower, its foot joints 7 cm into the floor (a capture on a floor set too
+    high): the raw forecast keeps them there, the forecast the user gets has them on it."""
     world = demo_world(0)
     f = world.forecast_frame
-    past = world.joints[f - 29:f + 1] - (0, 0, 0.06)
+    past = world.joints[f - 29:f + 1] - (0, 0, 0.10)
     rng = np.random.default_rng(1)
     floor = _floor(0.0, size=2.5) + past[-1, 0] * (1, 1, 0)
     points = floor[rng.choice(len(floor), 2048, replace=False)]
