@@ -155,13 +155,12 @@ def start_as_ablation(net: MotionNet, ablation: dict[str, torch.Tensor]) -> dict
     with the tensors `ablation` forecasts, whatever the contacts: every shared weight copied, the
     columns that read the contact code (root MLP) and the contacts (pose decoder) zero, the contact
     encoder as `net` has it. Training then opens the zero columns only as far as contacts pay."""
-    own = net.state_dict()
     if not net.config.use_contact:
         raise ValueError("start_as_ablation builds a network with contacts from one without")
     if "cont_enc.weight" in ablation:
         raise ValueError("these tensors are of a network with contacts, not of the w/o-contact ablation")
     state = {}
-    for name, value in own.items():
+    for name, value in net.state_dict().items():
         if name.startswith(("cont_enc.", "cont_gru.")):
             state[name] = value.clone()
         elif name in ("g_w1.0.weight", "out_enc.weight"):
