@@ -259,7 +259,7 @@ def main(argv=None) -> None:
         tensors, init_meta = read_checkpoint(args.init)
         if init_meta.stage != args.stage:
             sys.exit(f"--init {args.init} is a {init_meta.stage} checkpoint; this run trains the {args.stage} stage")
-        if cfg.use_contact and init_meta.config.get("use_contact") is False:
+        if args.stage == "motion" and cfg.use_contact and init_meta.config.get("use_contact") is False:
             # from the w/o-contact ablation: the network starts as it, contacts read by zero weights
             tensors = start_as_ablation(net, tensors)
         load_state(net, tensors, args.init)

@@ -75,6 +75,12 @@ def test_the_contact_stage_trains_and_the_ablation_has_its_own_files(data, tmp_p
     _, cmeta = read_checkpoint(tmp_path / "contact.safetensors")
     _, mmeta = read_checkpoint(tmp_path / "motion_nocontact.safetensors")
     assert cmeta.stage == "contact" and mmeta.config["use_contact"] is False
+    # make train's second step: stage 1 trained on from its checkpoint with the peak term
+    _train(data, tmp_path / "peak", "--stage", "contact", "--facing", "--epochs", "1", "--batch-size", "2",
+           "--max-steps", "1", "--init", str(tmp_path / "contact.safetensors"), "--peak-weight", "0.01",
+           "--peak-at", "true", "--lr", "2e-4")
+    _, pmeta = read_checkpoint(tmp_path / "peak" / "contact.safetensors")
+    assert pmeta.stage == "contact" and pmeta.extra["steps"] == 1
 
 
 def test_stage_two_fine_tunes_on_a_mix_of_true_and_stage_one_contacts(data, tmp_path):
