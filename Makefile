@@ -83,9 +83,9 @@ batch: $(STAMP)
 # w/o-contact ablation with the identical recipe and steps; then each one's pose gain chosen on the CMU
 # validation split (model/calibrate.py). Every stage resumes from its last checkpoint, so running
 # `make train` again continues it; runs/lite/wall.txt gets each stage's wall time. Wall time on this
-# 2-core CPU (model/weights/MODEL_CARD.md): stage 1 37 min, the peak term 11 min, stage-1 contact points
-# of stage 2's 15,871 windows 56 min on both cores (one uninterrupted run of the recipe before), stage 2
-# without contacts 8 min, the two runs on from it 11 min, the pose gains under 1 min: about 122 min.
+# 2-core CPU, one uninterrupted run from scratch (model/weights/MODEL_CARD.md): stage 1 15 min, the peak
+# term 5 min, stage-1 contact points of stage 2's 15,871 windows 30 min on both cores, stage 2 without
+# contacts 9 min, the two runs on from it 12 min, the pose gains under 1 min: 72 min (80 with the data).
 DATA ?= data/synthetic
 CMU ?= ../shared/data/cmu
 REAL ?= data/cmu
